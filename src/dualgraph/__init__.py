@@ -1,0 +1,40 @@
+"""dualgraph: dual-graph multi-UAV task allocation (scenarios, allocator, timeline, environment, policy).
+
+The physical model imports only numpy / scipy / networkx / cvxpy; the environment adds gymnasium and the
+learning code torch, each imported only when used.
+"""
+
+from __future__ import annotations
+
+from dualgraph.decision import Decision
+from dualgraph.errors import ValidationError
+from dualgraph.generator import ScenarioConfig, generate_scenario
+from dualgraph.scenario import UAV, Link, Params, Scenario, Task
+from dualgraph.simulate import simulate
+from dualgraph.timeline import Block, Outcome, Timeline
+
+__all__ = [
+    "UAV",
+    "Block",
+    "Decision",
+    "Link",
+    "Outcome",
+    "Params",
+    "Scenario",
+    "ScenarioConfig",
+    "Task",
+    "Timeline",
+    "ValidationError",
+    "allocate",
+    "generate_scenario",
+    "simulate",
+]
+__version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name == "allocate":  # cvxpy is imported lazily: the timeline alone stays light
+        from dualgraph.allocation import allocate
+
+        return allocate
+    raise AttributeError(f"module 'dualgraph' has no attribute {name!r}")

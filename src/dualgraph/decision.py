@@ -1,0 +1,170 @@
+"""A decision (Y, A, X): sensing assignment, retained topology and computation split (DESIGN.md §5, §9)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from dualgraph.errors import ValidationError, require_int, require_list, require_mapping, require_range
+
+if TYPE_CHECKING:
+    from dualgraph.scenario import Scenario
+
+SPLIT_SUM_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Assignment ``assign[m] = i`` (Y), retained links ``topology`` as sorted pairs (A), split rows (X).
+
+    ``split[m]`` is a tuple of ``(j, x_jim)`` pairs: the fraction of task m's data computed by UAV j. Use
+    :meth:`validate` to check it against a scenario (feasible computing sets ``C_{i,m} = {i} ∪ N_i(A)``).
+    """
+
+    assign: tuple[int, ...]
+    topology: tuple[tuple[int, int], ...]
+    split: tuple[tuple[tuple[int, float], ...], ...]
+
+    def adjacency(self, n_uavs: int) -> np.ndarray:
+        a = np.zeros((n_uavs, n_uavs), dtype=bool)
+        for i, j in self.topology:
+            a[i, j] = a[j, i] = True
+        return a
+
+    def split_matrix(self, n_uavs: int) -> np.ndarray:
+        """Split fractions as a dense array ``X[m, j]``. Shape [M, N]."""
+        x = np.zeros((len(self.split), n_uavs))
+        for m, row in enumerate(self.split):
+            for j, v in row:
+                x[m, j] += v
+        return x
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_arrays(cls, assign, topology_adj, split) -> Decision:
+        """Build from ``assign [M]``, a symmetric ``[N, N]`` adjacency and a dense split ``[M, N]``.
+
+        Zero split entries are dropped; no validation (call :meth:`validate`).
+        """
+        a = np.asarray(topology_adj, dtype=bool)
+        iu, ju = np.nonzero(np.triu(a, 1))
+        x = np.asarray(split, dtype=float)
+        rows = tuple(tuple((int(j), float(x[m, j])) for j in np.flatnonzero(x[m] > 0)) for m in range(len(x)))
+        return cls(
+            assign=tuple(int(v) for v in assign),
+            topology=tuple(zip(iu.tolist(), ju.tolist(), strict=True)),
+            split=rows,
+        )
+
+    @classmethod
+    def from_dict(cls, d: Any, scenario: Scenario | None = None) -> Decision:
+        """Parse the §9 form ``{"assign", "topology", "split"}``; validate against ``scenario`` if given."""
+        require_mapping(d, "decision" if scenario is None else "", ("assign", "topology", "split"))
+        assign = tuple(
+            require_int(v, f"assign[{m}]", 0) for m, v in enumerate(require_list(d["assign"], "assign"))
+        )
+        topo = []
+        for k, e in enumerate(require_list(d["topology"], "topology")):
+            if not isinstance(e, (list, tuple)) or len(e) != 2:
+                raise ValidationError(f"topology[{k}]", f"must be a pair [i, j], got {e!r}")
+            i = require_int(e[0], f"topology[{k}][0]", 0)
+            j = require_int(e[1], f"topology[{k}][1]", 0)
+            topo.append((min(i, j), max(i, j)) if i != j else (i, j))
+        rows = []
+        for m, row in enumerate(require_list(d["split"], "split")):
+            if not isinstance(row, dict):
+                raise ValidationError(f"split[{m}]", f"must be an object {{uav: fraction}}, got {row!r}")
+            parsed = []
+            for key, v in row.items():
+                try:
+                    j = int(key)
+                except (TypeError, ValueError):
+                    raise ValidationError(f"split[{m}]", f"key {key!r} is not a UAV index") from None
+                parsed.append((j, require_range(v, f"split[{m}].{key}", ge=0)))
+            rows.append(tuple(sorted(parsed)))
+        dec = cls(assign=assign, topology=tuple(topo), split=tuple(rows))
+        if scenario is not None:
+            dec.validate(scenario)
+        return dec
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "assign": list(self.assign),
+            "topology": [list(p) for p in self.topology],
+            "split": [{str(j): x for j, x in row} for row in self.split],
+        }
+
+    # ------------------------------------------------------------------ validation
+    def validate(self, scenario: Scenario) -> None:
+        """Raise :class:`ValidationError` unless the decision fits ``scenario``.
+
+        Checks: one assignment per task with a valid UAV index; retained links are distinct candidate
+        links; each split row is non-negative, puts weight only on ``C_{i,m} = {i} ∪ N_i(A)``
+        (eq. eqSplitRatioConstraint) and sums to 1 within 1e-6.
+        """
+        n, m_count = scenario.n_uavs, scenario.n_tasks
+        if len(self.assign) != m_count:
+            raise ValidationError(
+                "assign", f"must have one entry per task ({m_count}), got {len(self.assign)}"
+            )
+        for m, i in enumerate(self.assign):
+            require_int(i, f"assign[{m}]", 0, n)
+        cand = scenario.candidate_adj
+        seen = set()
+        for k, (i, j) in enumerate(self.topology):
+            require_int(i, f"topology[{k}][0]", 0, n)
+            require_int(j, f"topology[{k}][1]", 0, n)
+            if i == j:
+                raise ValidationError(f"topology[{k}]", f"self-link of UAV {i}")
+            if not cand[i, j]:
+                raise ValidationError(f"topology[{k}]", f"({i}, {j}) is not a candidate link")
+            if (i, j) in seen:
+                raise ValidationError(f"topology[{k}]", f"duplicate link ({i}, {j})")
+            seen.add((i, j))
+        if len(self.split) != m_count:
+            raise ValidationError("split", f"must have one row per task ({m_count}), got {len(self.split)}")
+        adj = self.adjacency(n)
+        for m, row in enumerate(self.split):
+            i = self.assign[m]
+            total = 0.0
+            for j, x in row:
+                f = f"split[{m}].{j}"
+                require_int(j, f, 0, n)
+                require_range(x, f, ge=0)
+                if x > 0 and j != i and not adj[i, j]:
+                    raise ValidationError(
+                        f, f"UAV {j} is not in C_(i,m) of sensing UAV {i} under the topology"
+                    )
+                total += x
+            if abs(total - 1.0) > SPLIT_SUM_TOL:
+                raise ValidationError(f"split[{m}]", f"fractions must sum to 1, got {total!r}")
+
+
+def local_decision(
+    scenario: Scenario, assign, topology: tuple[tuple[int, int], ...] | None = None
+) -> Decision:
+    """Every task computed by its sensing UAV (``x_ii = 1``); topology defaults to all candidate links."""
+    topo = scenario.candidate_pairs if topology is None else tuple(topology)
+    return Decision(
+        assign=tuple(int(i) for i in assign),
+        topology=topo,
+        split=tuple(((int(i), 1.0),) for i in assign),
+    )
+
+
+def mean_split_decision(
+    scenario: Scenario, assign, topology: tuple[tuple[int, int], ...] | None = None
+) -> Decision:
+    """Uniform split over ``C_{i,m} = {i} ∪ N_i(A)``; topology defaults to all candidate links."""
+    topo = scenario.candidate_pairs if topology is None else tuple(topology)
+    n = scenario.n_uavs
+    adj = np.zeros((n, n), dtype=bool)
+    for i, j in topo:
+        adj[i, j] = adj[j, i] = True
+    rows = []
+    for i in assign:
+        members = sorted({int(i), *np.flatnonzero(adj[i]).tolist()})
+        rows.append(tuple((j, 1.0 / len(members)) for j in members))
+    return Decision(assign=tuple(int(i) for i in assign), topology=topo, split=tuple(rows))

@@ -1,0 +1,89 @@
+"""One-shot simulation: allocate (if rates are not given), then run the timeline to the end."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from dualgraph.decision import Decision
+from dualgraph.errors import ValidationError, require_int, require_list, require_mapping, require_number
+from dualgraph.scenario import Scenario
+from dualgraph.timeline import Outcome, Timeline
+
+
+def simulate(
+    scenario: Scenario,
+    decision: Decision,
+    rates: Mapping[tuple[int, int], float] | None = None,
+    allocator: str = "kkt",
+    flight_model: str = "constant",
+    validate: bool = True,
+) -> Outcome:
+    """Score a decision on the timeline of DESIGN.md §4.
+
+    Args:
+        scenario: the instance.
+        decision: (Y, A, X); validated against ``scenario`` unless ``validate=False``.
+        rates: ``(i, j) -> Mbit/s`` per directed retained link; ``None`` allocates first with ``allocator``.
+        allocator: ``"kkt"`` | ``"exact"`` | ``"sca"`` (see :func:`dualgraph.allocation.allocate`).
+        flight_model: ``"constant"`` or ``"trapezoid"``.
+        validate: check the decision and the rates (raises :class:`ValidationError`).
+
+    Returns:
+        The :class:`~dualgraph.timeline.Outcome`.
+    """
+    if validate:
+        decision.validate(scenario)
+    if rates is None:
+        from dualgraph.allocation import allocate
+
+        rates = allocate(scenario, decision, method=allocator).rates
+    elif validate:
+        check_rates(scenario, decision, rates)
+    tl = Timeline(scenario, flight_model=flight_model)
+    tl.apply(decision.assign, decision.split, rates)
+    tl.run()
+    return tl.outcome()
+
+
+def check_rates(scenario: Scenario, decision: Decision, rates: Mapping[tuple[int, int], float]) -> None:
+    """Rates must be finite and > 0, only on retained directed links, and present on every link that
+    carries data under the decision."""
+    retained = set()
+    for i, j in decision.topology:
+        retained.add((i, j))
+        retained.add((j, i))
+    for (i, j), r in rates.items():
+        f = f"rates[({i}, {j})]"
+        if (i, j) not in retained:
+            raise ValidationError(f, f"({i}, {j}) is not a retained directed link")
+        if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
+            raise ValidationError(f, f"must be a finite rate > 0, got {r!r}")
+    for m, row in enumerate(decision.split):
+        i = decision.assign[m]
+        for j, x in row:
+            if j != i and x > 0 and (i, j) not in rates:
+                raise ValidationError("rates", f"missing rate for link ({i}, {j}) carrying task {m}'s data")
+
+
+def parse_rates(raw: Any, n_uavs: int, field_name: str = "rates") -> dict[tuple[int, int], float]:
+    """Parse the §9 rates list ``[{"i", "j", "rate"}, ...]`` into ``{(i, j): rate}``."""
+    out: dict[tuple[int, int], float] = {}
+    for k, e in enumerate(require_list(raw, field_name)):
+        f = f"{field_name}[{k}]"
+        require_mapping(e, f, ("i", "j", "rate"))
+        i = require_int(e["i"], f"{f}.i", 0, n_uavs)
+        j = require_int(e["j"], f"{f}.j", 0, n_uavs)
+        r = require_number(e["rate"], f"{f}.rate")
+        if r <= 0:
+            raise ValidationError(f"{f}.rate", f"must be > 0, got {r!r}")
+        if (i, j) in out:
+            raise ValidationError(f, f"duplicate rate for link ({i}, {j})")
+        out[(i, j)] = r
+    return out
+
+
+def rates_to_list(rates: Mapping[tuple[int, int], float]) -> list[dict[str, Any]]:
+    """``{(i, j): rate}`` to the §9 list form, sorted by ``(i, j)``."""
+    return [{"i": i, "j": j, "rate": r} for (i, j), r in sorted(rates.items())]

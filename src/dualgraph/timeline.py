@@ -1,0 +1,449 @@
+"""Discrete-event timeline of Sec. II-C (DESIGN.md §4): fly, sense, transmit, FCFS compute, deadlines.
+
+numpy/stdlib only (imports without torch). One engine, :class:`Timeline`, serves both the one-shot
+:func:`dualgraph.simulate` and the environment's decision epochs (§5): it keeps its state between calls, a new
+decision applies to the tasks that have not started sensing, and :meth:`Timeline.run` can stop at the next
+epoch (a task completion while some task has not started).
+
+How the engine orders events (equivalent to a full event simulation, with fewer events):
+- block arrivals are processed in time order (ties: lower task index); a block's compute start is
+  ``max(arrival, Omega_j^cmp)`` at that moment, since the FCFS queue of UAV j is the arrival order;
+- a task's finish time is known once its last block has arrived; its successors' ready times then follow;
+- the next sensing start is the smallest ``S = max(Omega_i^sen, r_m)`` over the unstarted tasks whose ready
+  time is known (ties: ready time, then task index); it is committed once no unprocessed arrival precedes it.
+  A task whose ready time is still unknown has a predecessor block arriving later, so ``r_m > S``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+if TYPE_CHECKING:
+    from dualgraph.scenario import Scenario
+
+FLIGHT_MODELS = ("constant", "trapezoid")
+
+
+class Block(NamedTuple):
+    """One computing block of a task: computing UAV ``j``, ``data`` (Mbit), and its times (s)."""
+
+    j: int
+    data: float
+    arrival: float
+    start: float
+    finish: float
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Result of a timeline run. Per-task tuples are in task order.
+
+    Attributes:
+        start: ``S_m`` (eq. eqTaskStartTimeEn). sensing_done: ``C_m^sen``. finish: ``F_m``
+            (eq. eqTaskFinishTimeSystemEn). on_time: ``chi_m`` (eq. eqCompletionIndicatorSystemEn).
+        sensing_uav: the UAV that sensed each task. fly_time: ``T_fly``. waypoint: ``q_{i->m}``.
+        blocks: per task, its :class:`Block` records sorted by computing UAV.
+        makespan: ``T_total = max_m F_m``. n_success: ``sum chi_m``. weighted_success: ``sum w_m chi_m``.
+        epoch: the decision epoch in which each task started sensing (0 for one-shot runs).
+        n_uavs: N.
+    """
+
+    start: tuple[float, ...]
+    sensing_done: tuple[float, ...]
+    finish: tuple[float, ...]
+    on_time: tuple[bool, ...]
+    sensing_uav: tuple[int, ...]
+    fly_time: tuple[float, ...]
+    waypoint: tuple[tuple[float, float], ...]
+    blocks: tuple[tuple[Block, ...], ...]
+    makespan: float
+    n_success: int
+    weighted_success: float
+    epoch: tuple[int, ...]
+    n_uavs: int
+
+    @property
+    def mean_completion(self) -> float:
+        """Mean task completion time ``mean_m F_m`` (s)."""
+        return sum(self.finish) / len(self.finish)
+
+    @cached_property
+    def sensing_busy(self) -> tuple[float, ...]:
+        """Per UAV: total flight + sensing time (s)."""
+        busy = [0.0] * self.n_uavs
+        for m, i in enumerate(self.sensing_uav):
+            busy[i] += self.sensing_done[m] - self.start[m]
+        return tuple(busy)
+
+    @cached_property
+    def compute_busy(self) -> tuple[float, ...]:
+        """Per UAV: total computing time (s)."""
+        busy = [0.0] * self.n_uavs
+        for blocks in self.blocks:
+            for b in blocks:
+                busy[b.j] += b.finish - b.start
+        return tuple(busy)
+
+    @cached_property
+    def max_queue(self) -> tuple[int, ...]:
+        """Per UAV: the most blocks present at once (arrived, not finished; the one in service counts)."""
+        out = []
+        for j in range(self.n_uavs):
+            ev = sorted(
+                [(b.arrival, 1) for bl in self.blocks for b in bl if b.j == j]
+                + [(b.finish, -1) for bl in self.blocks for b in bl if b.j == j]
+            )  # at equal times a finish (-1) precedes an arrival (+1)
+            cur = best = 0
+            for _, d in ev:
+                cur += d
+                best = max(best, cur)
+            out.append(best)
+        return tuple(out)
+
+    @property
+    def split_ratio(self) -> float:
+        """Fraction of all sensed data computed away from the sensing UAV."""
+        total = off = 0.0
+        for m, blocks in enumerate(self.blocks):
+            for b in blocks:
+                total += b.data
+                if b.j != self.sensing_uav[m]:
+                    off += b.data
+        return off / total if total > 0 else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The §9 Outcome JSON form, plus per-UAV statistics."""
+        return {
+            "makespan": self.makespan,
+            "n_success": self.n_success,
+            "weighted_success": self.weighted_success,
+            "mean_completion": self.mean_completion,
+            "tasks": [
+                {
+                    "uav": self.sensing_uav[m],
+                    "start": self.start[m],
+                    "sensing_done": self.sensing_done[m],
+                    "finish": self.finish[m],
+                    "on_time": self.on_time[m],
+                    "epoch": self.epoch[m],
+                    "blocks": [b._asdict() for b in self.blocks[m]],
+                }
+                for m in range(len(self.start))
+            ],
+            "uavs": [
+                {"sensing_busy": s, "compute_busy": c, "max_queue": q}
+                for s, c, q in zip(self.sensing_busy, self.compute_busy, self.max_queue, strict=True)
+            ],
+        }
+
+
+def flight_time(dist: float, v_max: float, a_max: float, model: str) -> float:
+    """Time to fly ``dist`` m: ``dist / v_max`` (``constant``), or from rest to rest with acceleration
+    ``a_max`` and top speed ``v_max`` (``trapezoid``)."""
+    if model == "constant" or dist <= 0.0:
+        return dist / v_max
+    if dist >= v_max * v_max / a_max:
+        return dist / v_max + v_max / a_max
+    return 2.0 * math.sqrt(dist / a_max)
+
+
+def waypoint(px: float, py: float, cx: float, cy: float, radius: float) -> tuple[float, float, float]:
+    """``q_{i->m}``: the point of the task circle nearest the UAV on the segment to the centre, or the UAV's
+    own position if it is already inside. Returns ``(x, y, distance)``."""
+    dx, dy = cx - px, cy - py
+    d = math.hypot(dx, dy)
+    if d <= radius:
+        return px, py, 0.0
+    s = (d - radius) / d
+    return px + s * dx, py + s * dy, d - radius
+
+
+class _Static:
+    """Per-scenario constants of the timeline, computed once and cached on the scenario object."""
+
+    __slots__ = ("uav", "task", "cmp_per_mbit", "succs", "preds", "sense_time", "deadline", "weight")
+
+    def __init__(self, scenario: Scenario):
+        ua = (
+            scenario.uav_array.tolist()
+        )  # rows: x, y, vx, vy, sense_rate, p_max, b_max, f, kappa, v_max, a_max
+        ta = scenario.task_array.tolist()  # rows: x, y, radius, data, cycles_per_bit, weight, deadline
+        self.uav = ua
+        self.task = ta
+        self.cmp_per_mbit = [[u[8] * t[4] / u[7] for u in ua] for t in ta]  # kappa_j c_m / f_j, [M][N]
+        self.sense_time = [[t[3] / u[4] for u in ua] for t in ta]  # T_sen = L_m / rho_i, [M][N]
+        self.succs = scenario.succs
+        self.preds = scenario.preds
+        self.deadline = [t[6] for t in ta]
+        self.weight = [t[5] for t in ta]
+
+
+def _static(scenario: Scenario) -> _Static:
+    st = scenario.__dict__.get("_timeline_static")
+    if st is None:
+        st = _Static(scenario)
+        scenario.__dict__["_timeline_static"] = st  # same mechanism as functools.cached_property
+    return st
+
+
+class Timeline:
+    """Stateful discrete-event engine over one scenario (see the module docstring for the event order).
+
+    Args:
+        scenario: the instance.
+        flight_model: ``"constant"`` (``T_fly = dist / v_max``, the paper's) or ``"trapezoid"``.
+
+    Typical use: ``tl.apply(assign, split, rates); tl.run(stop_at_epoch=False); tl.outcome()``.
+
+    Public state (read it, do not write it): ``now``, ``epoch``, ``pos`` (where each UAV is once its current
+    sensing job is done), ``omega_sen`` / ``omega_cmp`` (``Omega_i^sen`` / ``Omega_j^cmp`` as known at
+    ``now``), per task ``start``, ``sensing_done``, ``finish`` (``None`` until known), ``ready`` (ready time
+    once every predecessor's finish is known), ``unstarted`` (task indices, increasing), ``assign``,
+    ``split``.
+    """
+
+    def __init__(self, scenario: Scenario, flight_model: str = "constant"):
+        if flight_model not in FLIGHT_MODELS:
+            raise ValueError(f"flight_model: must be one of {FLIGHT_MODELS}, got {flight_model!r}")
+        st = _static(scenario)
+        self.scenario = scenario
+        self.flight_model = flight_model
+        self._st = st
+        n = len(st.uav)
+        m = len(st.task)
+        self.n_uavs, self.n_tasks = n, m
+        self.now = 0.0
+        self.epoch = 0
+        self.pos = [(u[0], u[1]) for u in st.uav]
+        self.omega_sen = [0.0] * n
+        self.omega_cmp = [0.0] * n
+        self.start: list[float | None] = [None] * m
+        self.sensing_done: list[float | None] = [None] * m
+        self.finish: list[float | None] = [None] * m
+        self.fly: list[float] = [0.0] * m
+        self.wp: list[tuple[float, float] | None] = [None] * m
+        self.task_epoch = [0] * m
+        self.blocks: list[list[Block]] = [[] for _ in range(m)]
+        self._n_blocks_left = [0] * m
+        self._finish_max = [0.0] * m
+        self._preds_left = [len(p) for p in st.preds]
+        self.ready: list[float | None] = [None if p else 0.0 for p in st.preds]
+        self.unstarted: list[int] = list(range(m))
+        self._arrivals: list[tuple[float, int, int, float, float]] = []  # (arrival, m, j, D, T_cmp)
+        self._finishes: list[tuple[float, int]] = []  # known finishes not yet passed (epoch mode)
+        self.assign: list[int] = [0] * m
+        self.split: list[Sequence[tuple[int, float]]] = [()] * m
+        self.rates: list[list[float]] = []
+        self._candidate: tuple[float, float, int] | None = None
+        self._dirty = True
+        self._applied = False
+
+    # ------------------------------------------------------------------ inputs
+    def apply(
+        self,
+        assign: Sequence[int],
+        split: Sequence[Sequence[tuple[int, float]]],
+        rates: Mapping[tuple[int, int], float] | Sequence[Sequence[float]],
+    ) -> None:
+        """Set the decision for every task that has not started sensing; started tasks keep theirs (§5).
+
+        Args:
+            assign: sensing UAV per task (length M; entries of started tasks are ignored).
+            split: per task, ``(j, x_jim)`` pairs summing to 1.
+            rates: ``(i, j) -> Mbit/s`` for the directed links that carry data, or an ``[N][N]`` matrix.
+                A task's rates are frozen when its sensing starts.
+        """
+        n = self.n_uavs
+        if isinstance(rates, Mapping):
+            rm = [[0.0] * n for _ in range(n)]
+            for (i, j), r in rates.items():
+                rm[i][j] = r
+        else:
+            rm = [[float(v) for v in row] for row in rates]
+        self.rates = rm
+        for m in self.unstarted:
+            self.assign[m] = int(assign[m])
+            self.split[m] = split[m]
+        self._dirty = True
+        self._applied = True
+
+    # ------------------------------------------------------------------ the engine
+    @property
+    def done(self) -> bool:
+        return not self.unstarted and not self._arrivals
+
+    def run(self, stop_at_epoch: bool = False) -> bool:
+        """Advance the timeline. Returns ``True`` when every task has finished.
+
+        With ``stop_at_epoch`` it returns ``False`` at the next decision epoch: the first task completion
+        time ``t`` at which some task has not started sensing (tasks that start exactly at ``t`` are still
+        pending). ``now`` is then ``t`` and :meth:`apply` may change the pending tasks' decision.
+
+        Written as one loop over local names: this is the simulator's hot path.
+        """
+        if not self._applied:
+            raise RuntimeError("Timeline.run: call apply() with a decision first")
+        st = self._st
+        uav, task, cmp_per_mbit, sense_time, succs = st.uav, st.task, st.cmp_per_mbit, st.sense_time, st.succs
+        arrivals, finishes = self._arrivals, self._finishes
+        unstarted, ready, assign, split = self.unstarted, self.ready, self.assign, self.split
+        omega_sen, omega_cmp, pos, rates = self.omega_sen, self.omega_cmp, self.pos, self.rates
+        blocks, n_left, fmax, preds_left = (
+            self.blocks,
+            self._n_blocks_left,
+            self._finish_max,
+            self._preds_left,
+        )
+        finish = self.finish
+        constant = self.flight_model == "constant"
+        heappush, heappop, hypot, inf = heapq.heappush, heapq.heappop, math.hypot, math.inf
+        new = tuple.__new__
+        cand = self._candidate
+        dirty = self._dirty
+        now = self.now
+        while True:
+            if dirty:  # next sensing start: min (max(Omega_i, r_m, now), r_m, m) over known-ready tasks
+                cand = None
+                for m in unstarted:
+                    r = ready[m]
+                    if r is None:
+                        continue
+                    s = omega_sen[assign[m]]
+                    if r > s:
+                        s = r
+                    if now > s:
+                        s = now  # a decision never starts a task in the past (after an epoch)
+                    key = (s, r, m)
+                    if cand is None or key < cand:
+                        cand = key
+                dirty = False
+            s_next = cand[0] if cand is not None else inf
+            a_next = arrivals[0][0] if arrivals else inf
+            if stop_at_epoch and finishes:
+                if not unstarted:
+                    finishes.clear()  # no task left to re-decide: no more epochs
+                elif finishes[0][0] <= s_next and finishes[0][0] < a_next:
+                    f_next = heappop(finishes)[0]
+                    while finishes and finishes[0][0] == f_next:
+                        heappop(finishes)
+                    self.now = f_next
+                    self.epoch += 1
+                    self._candidate, self._dirty = cand, True
+                    return False
+            if cand is not None and s_next <= a_next:
+                # ---- commit sensing of task m by UAV i at S (eq. eqTaskStartTimeEn)
+                m = cand[2]
+                i = assign[m]
+                u = uav[i]
+                t = task[m]
+                px, py = pos[i]
+                dx, dy = t[0] - px, t[1] - py
+                dist = hypot(dx, dy)
+                if dist <= t[2]:
+                    wx, wy, dist = px, py, 0.0
+                else:
+                    f = (dist - t[2]) / dist
+                    wx, wy, dist = px + f * dx, py + f * dy, dist - t[2]
+                fly = dist / u[9] if constant else flight_time(dist, u[9], u[10], self.flight_model)
+                c_sen = s_next + fly + sense_time[m][i]
+                pos[i] = (wx, wy)
+                omega_sen[i] = c_sen
+                self.start[m], self.sensing_done[m], self.fly[m], self.wp[m] = s_next, c_sen, fly, (wx, wy)
+                self.task_epoch[m] = self.epoch
+                unstarted.remove(m)
+                now = s_next
+                rates_i = rates[i]
+                cmp = cmp_per_mbit[m]
+                data = t[3]
+                k = 0
+                for j, x in split[m]:
+                    if x > 0.0:
+                        d = x * data
+                        heappush(arrivals, (c_sen if j == i else c_sen + d / rates_i[j], m, j, d, d * cmp[j]))
+                        k += 1
+                n_left[m] = k
+                dirty = True
+                if k == 0:  # nothing to compute (not produced by a validated split): done when sensed
+                    fmax[m] = c_sen
+                    dirty = self._task_finished(m, c_sen, stop_at_epoch) or dirty
+            elif arrivals:
+                # ---- a block arrives at UAV j: FCFS start max(arrival, Omega_j^cmp)
+                arr, m, j, d, t_cmp = heappop(arrivals)
+                o = omega_cmp[j]
+                b_st = arr if arr > o else o
+                fin = b_st + t_cmp
+                omega_cmp[j] = fin
+                now = arr
+                blocks[m].append(new(Block, (j, d, arr, b_st, fin)))
+                if fin > fmax[m]:
+                    fmax[m] = fin
+                n_left[m] -= 1
+                if n_left[m] == 0:  # F_m = last block finish (eq. eqTaskFinishTimeSystemEn)
+                    f = fmax[m]
+                    finish[m] = f
+                    for s in succs[m]:
+                        preds_left[s] -= 1
+                        if preds_left[s] == 0:  # r_s = max_p F_p (eq. eqReadyTaskSetEn)
+                            r = max(fmax[p] for p in st.preds[s])
+                            ready[s] = r
+                            if not dirty and cand is not None:  # incremental candidate update
+                                o = omega_sen[assign[s]]
+                                key = (r if r > o else o, r, s)
+                                if key < cand:
+                                    cand = key
+                            else:
+                                dirty = True
+                    if stop_at_epoch and unstarted:
+                        heappush(finishes, (f, m))
+            else:
+                self.now = max(now, max(fmax, default=0.0))
+                self._candidate, self._dirty = cand, dirty
+                return True
+            self.now = now
+
+    def _task_finished(self, m: int, f: float, stop_at_epoch: bool) -> bool:
+        """Record ``F_m`` and release successors (slow path for zero-block tasks). Returns "recompute"."""
+        self.finish[m] = f
+        for s in self._st.succs[m]:
+            self._preds_left[s] -= 1
+            if self._preds_left[s] == 0:
+                self.ready[s] = max(self._finish_max[p] for p in self._st.preds[s])
+        if stop_at_epoch and self.unstarted:
+            heapq.heappush(self._finishes, (f, m))
+        return True
+
+    # ------------------------------------------------------------------ state queries
+    def is_done_by(self, m: int, t: float) -> bool:
+        """Whether task m has finished by time t (its finish is known and ``<= t``)."""
+        f = self.finish[m]
+        return f is not None and f <= t
+
+    def outcome(self) -> Outcome:
+        """The :class:`Outcome` of a finished run."""
+        if not self.done:
+            raise RuntimeError("Timeline.outcome: the run has not finished; call run() until it returns True")
+        finish = tuple(self.finish)
+        on_time = tuple(
+            [f <= dl for f, dl in zip(finish, self._st.deadline)]
+        )  # eq. eqCompletionIndicatorSystemEn
+        weights = self._st.weight
+        return Outcome(
+            start=tuple(self.start),
+            sensing_done=tuple(self.sensing_done),
+            finish=finish,
+            on_time=on_time,
+            sensing_uav=tuple(self.assign),
+            fly_time=tuple(self.fly),
+            waypoint=tuple(self.wp),
+            blocks=tuple(tuple(sorted(b)) if len(b) > 1 else tuple(b) for b in self.blocks),
+            makespan=max(finish),
+            n_success=sum(on_time),
+            weighted_success=sum([w for w, ok in zip(weights, on_time) if ok]),
+            epoch=tuple(self.task_epoch),
+            n_uavs=self.n_uavs,
+        )

@@ -1,0 +1,124 @@
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import load_cases
+
+from dualgraph.cli import main
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_scenario_command_prints_valid_json(capsys, tmp_path):
+    code, out, err = run_cli(
+        ["scenario", "--uavs", "4", "--tasks", "3", "--complexity", "0.5", "--seed", "1"], capsys
+    )
+    assert code == 0 and err == ""
+    d = json.loads(out)
+    assert len(d["uavs"]) == 4 and len(d["tasks"]) == 3 and len(d["deps"]) == 2  # round(0.5 * 3) = 2
+    f = tmp_path / "s.json"
+    code, out, _ = run_cli(["scenario", "--seed", "1", "--uavs", "4", "--tasks", "3", "-o", str(f)], capsys)
+    assert code == 0 and out == "" and json.loads(f.read_text())["version"] == 1
+
+
+def _case_file(tmp_path, case, drop_rates=False):
+    c = dict(case)
+    c.pop("expected", None)
+    if drop_rates:
+        c.pop("rates", None)
+    f = tmp_path / "case.json"
+    f.write_text(json.dumps(c))
+    return f
+
+
+def test_simulate_command_reproduces_golden_case(capsys, tmp_path):
+    case = load_cases("timeline_cases.json")[3]
+    code, out, err = run_cli(["simulate", str(_case_file(tmp_path, case))], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["outcome"]["makespan"] == pytest.approx(case["expected"]["makespan"], rel=1e-9)
+    assert [t["finish"] for t in d["outcome"]["tasks"]] == pytest.approx(case["expected"]["finish"], rel=1e-9)
+
+
+def test_allocate_and_simulate_without_rates(capsys, tmp_path):
+    case = load_cases("allocation_cases.json")[0]
+    f = _case_file(tmp_path, case, drop_rates=True)
+    code, out, err = run_cli(["allocate", str(f)], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["feasible"] is True
+    got = {(r["i"], r["j"]): r["rate"] for r in d["rates"]}
+    for r in case["expected"]["rates"]:
+        assert got[(r["i"], r["j"])] == pytest.approx(r["rate"], rel=1e-6)
+    code, out, err = run_cli(["simulate", str(f)], capsys)
+    assert code == 0, err
+    assert "allocation" in json.loads(out)
+
+
+def _data_link(case):
+    """The first directed link that carries data in a case's decision."""
+    for m, row in enumerate(case["decision"]["split"]):
+        i = case["decision"]["assign"][m]
+        for j, x in row.items():
+            if int(j) != i and x > 0:
+                return (i, int(j))
+    raise AssertionError("no data-carrying link")
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (
+            lambda c: c["scenario"]["tasks"][1].update(data=-3.0),
+            "scenario.tasks[1].data: must be > 0, got -3.0",
+        ),
+        (lambda c: c["decision"]["assign"].__setitem__(0, 42), "decision.assign[0]"),
+        (lambda c: c["rates"][0].update(rate=-1.0), "rates[0].rate: must be > 0"),
+        (lambda c: c.pop("decision"), "decision: is required"),
+        (
+            lambda c: c.update(rates=[r for r in c["rates"] if (r["i"], r["j"]) != _data_link(c)]),
+            "rates: missing",
+        ),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, tmp_path, mutate, needle):
+    case = json.loads(json.dumps(load_cases("timeline_cases.json")[1]))
+    mutate(case)
+    f = _case_file(tmp_path, case)
+    code, out, err = run_cli(["simulate", str(f)], capsys)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and needle in err and "Traceback" not in err
+
+
+def test_bad_file_and_arguments(capsys, tmp_path):
+    code, _, err = run_cli(["simulate", str(tmp_path / "nope.json")], capsys)
+    assert code == 2 and "no such file" in err and err.count("\n") == 1
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    code, _, err = run_cli(["allocate", str(bad)], capsys)
+    assert code == 2 and "invalid JSON" in err
+    code, _, err = run_cli(["scenario", "--complexity", "2"], capsys)
+    assert code == 2 and "--complexity" in err
+    code, _, err = run_cli(["allocate", str(bad), "--method", "magic"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "magic" in err
+
+
+def test_module_entry_point(tmp_path):
+    p = subprocess.run(
+        [sys.executable, "-m", "dualgraph", "scenario", "--tasks", "2", "--seed", "3"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 0 and json.loads(p.stdout)["version"] == 1
+    p = subprocess.run(
+        [sys.executable, "-m", "dualgraph", "simulate", "x.json"], capture_output=True, text=True
+    )
+    assert p.returncode == 2 and "Traceback" not in p.stderr
