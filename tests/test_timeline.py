@@ -260,3 +260,18 @@ def test_outcome_to_dict(scenario56):
     assert set(d["tasks"][0]) >= {"start", "sensing_done", "finish", "on_time", "blocks"}
     assert set(d["tasks"][0]["blocks"][0]) == {"j", "data", "arrival", "start", "finish"}
     assert len(d["uavs"]) == sc.n_uavs
+
+
+def test_fork_is_independent():
+    sc, dec, rates = random_case(11, max_tasks=6)
+    tl = Timeline(sc)
+    tl.apply(dec.assign, dec.split, rates)
+    tl.run(stop_at_epoch=True)
+    twin = tl.fork()
+    local = [((i, 1.0),) for i in dec.assign]
+    twin.apply(dec.assign, local, rates)
+    twin.run()
+    while not tl.run(stop_at_epoch=True):
+        pass
+    assert tl.outcome() == simulate(sc, dec, rates=rates)
+    assert twin.done and twin.outcome().finish is not None

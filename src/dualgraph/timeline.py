@@ -417,6 +417,19 @@ class Timeline:
             heapq.heappush(self._finishes, (f, m))
         return True
 
+    def fork(self) -> Timeline:
+        """An independent copy of the current state (for what-if rollouts: labels, look-ahead baselines)."""
+        new = object.__new__(Timeline)
+        new.__dict__.update(self.__dict__)
+        for name in (
+            "pos", "omega_sen", "omega_cmp", "start", "sensing_done", "finish", "fly", "wp", "task_epoch",
+            "_n_blocks_left", "_finish_max", "_preds_left", "ready", "unstarted", "_arrivals", "_finishes",
+            "assign", "split",
+        ):  # fmt: skip
+            setattr(new, name, list(getattr(self, name)))
+        new.blocks = [list(b) for b in self.blocks]
+        return new
+
     # ------------------------------------------------------------------ state queries
     def is_done_by(self, m: int, t: float) -> bool:
         """Whether task m has finished by time t (its finish is known and ``<= t``)."""
