@@ -1,0 +1,440 @@
+"""Gymnasium environment of the paper's decision process (DESIGN.md §5); registered on import.
+
+``import dualgraph.env`` registers ``dualgraph/UAVTaskAllocation-v0``; observation building and rendering live
+in :mod:`dualgraph.env_obs`. The simulator is :class:`dualgraph.timeline.Timeline`, the allocator
+:func:`dualgraph.allocation.allocate`; the env adds no rules of its own.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from dualgraph.allocation import allocate
+from dualgraph.decision import Decision
+from dualgraph.env_obs import (
+    algebraic_connectivity,
+    build_observation,
+    obs_static,
+    observation_space,
+    render_ansi,
+    render_rgb,
+)
+from dualgraph.generator import ScenarioConfig, generate_scenario
+from dualgraph.scenario import Scenario
+from dualgraph.timeline import Timeline
+
+ENV_ID = "dualgraph/UAVTaskAllocation-v0"
+LAMBDA2_TOL = 1e-9
+ScenarioLike = Scenario | Mapping | str | os.PathLike
+
+
+class UAVTaskAllocationEnv(gymnasium.Env):
+    """
+    ## Description
+    Multi-UAV sensing-task allocation of the dual-graph paper. N UAVs sense M tasks (a DAG), send parts of the
+    data over a chosen communication topology and compute them in FCFS queues (DESIGN.md §4). At each decision
+    epoch (t = 0, then every task completion while some task has not started sensing) the agent decides the
+    assignment Y, topology A and split X of the *pending* tasks; tasks that started sensing keep the decision
+    and link rates of their epoch. Rates come from `allocate(scenario, decision, method=allocator)` on the
+    chosen topology with the loads of the pending tasks only: the allocation decision has the split rows
+    of started tasks replaced by local rows `((i, 1.0),)`. With `reconfigure=False` there is one decision at
+    t = 0 and the episode is one step (the outcome equals `dualgraph.simulate` on that decision).
+
+    ## Action Space
+    `Dict(assign=MultiDiscrete([N_max] * M_max), topology=MultiBinary(N_max (N_max - 1) / 2),
+    split=Box(0, 1, (M_max, N_max)))`; topology bits follow `np.triu_indices(N_max, 1)`.
+    - `assign[m]`: sensing UAV of task m; ignored for started and padded tasks. A padded UAV (`>= n`) is
+      masked to `assign[m] % n` and reported.
+    - `topology`: bits on non-candidate pairs (padded UAVs included) are masked off and reported.
+    - `split[m]`: restricted to `C_{i,m} = {i} ∪ N_i(A)` (i = assign[m], A the masked topology) and
+      renormalised (all zero -> local `x_ii = 1`); positive entries outside C reported.
+    A missing / unknown key, a wrong shape or dtype, a NaN or an entry outside the space raises `ValueError`
+    naming the field. `step_decision(decision)` executes a :class:`Decision` directly.
+
+    ## Observation Space
+    A `Dict` of float32 `Box`es (see :mod:`dualgraph.env_obs` for features and scaling constants):
+    `task_features [M_max, 14]`, `uav_features [N_max, 13]`, `edge_features [N_max, N_max, 2]`,
+    `task_adj [M_max, M_max]`, `candidate_adj [N_max, N_max]`, `topology_mask [P]`,
+    `started_uav [M_max, N_max]`, masks `task_mask`, `pending`, `ready`, `done` `[M_max]`,
+    `uav_mask [N_max]`, and `time [1]`.
+
+    ## Rewards
+    Each step: `-omega3 * 1[lambda2(L(A_k)) <= 1e-9]` (eq. eqConnectivityPenalty on the masked topology; no
+    penalty for a single UAV). The last step adds `omega1 * N_succ - omega2 * T_total` (eq. eqTerminalReward,
+    `N_succ = n_success`; `weighted_success` is in `info`). Defaults 1, 0.05 /s, 2.
+
+    ## Starting State
+    `reset` draws a scenario from `self.np_random`: with `scenarios` given, one of them (`scenario_order=
+    "sample"`: uniformly; `"cycle"`: in order, restarting at the first on every seeded reset); otherwise from
+    the generator with `n_uavs`, `n_tasks ~ U{lo..hi}`, `complexity ~ U(lo, hi)`, `config`.
+    `options={"scenario": s}` overrides (a Scenario, its JSON dict or a JSON path). All UAVs idle at t = 0.
+
+    ## Episode End
+    Terminates when every task has finished (at most M steps). Never truncates. `info["outcome"]` then holds
+    the :class:`~dualgraph.timeline.Outcome`.
+
+    ## Arguments
+    `scenarios`, `n_uavs=5`, `n_tasks=(1, 6)`, `complexity=(0.05, 0.95)`, `config=None`,
+    `scenario_order="sample"`, `max_tasks=None` / `max_uavs=None` (padding; default the largest sizes, at
+    least 2 UAV slots), `reconfigure=True`, `allocator="kkt"`, `flight_model="constant"`, `omega1=1.0`,
+    `omega2=0.05`, `omega3=2.0`, `render_mode=None | "ansi" | "rgb_array"`, `predictor_labels=False` (add
+    `info["label_makespan"]` / `info["label_finish"]` (padded to `max_tasks`): the outcome of holding the
+    step's decision to the end, the completion-time predictor's training labels).
+
+    `info` (every step): `epoch`, `time` (decision time), `next_time`, `reconfigurations` (decisions after
+    the first), `n_pending`, `allocation_feasible`, `allocation_feasible_by_uav`, `n_infeasible_allocations`,
+    `lambda2`, `connected`, `masked_assign` / `masked_topology` / `masked_split` (counts) and `masked`
+    (`assign`: (m, given, used), `topology`: (i, j), `split`: (m, j)), `decision` (rows of started tasks hold
+    their frozen values); at the end `outcome`, `n_success`, `weighted_success`, `makespan`.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 1}
+
+    def __init__(
+        self,
+        scenarios: Sequence[ScenarioLike] | ScenarioLike | None = None,
+        *,
+        n_uavs: int = 5,
+        n_tasks: int | Sequence[int] = (1, 6),
+        complexity: float | Sequence[float] = (0.05, 0.95),
+        config: ScenarioConfig | None = None,
+        scenario_order: str = "sample",
+        max_tasks: int | None = None,
+        max_uavs: int | None = None,
+        reconfigure: bool = True,
+        allocator: str = "kkt",
+        flight_model: str = "constant",
+        omega1: float = 1.0,
+        omega2: float = 0.05,
+        omega3: float = 2.0,
+        render_mode: str | None = None,
+        predictor_labels: bool = False,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        if scenario_order not in ("sample", "cycle"):
+            raise ValueError(f"scenario_order: must be 'sample' or 'cycle', got {scenario_order!r}")
+        self.render_mode = render_mode
+        self.predictor_labels = bool(predictor_labels)
+        self.reconfigure, self.allocator, self.flight_model = bool(reconfigure), allocator, flight_model
+        self.omega1, self.omega2, self.omega3 = float(omega1), float(omega2), float(omega3)
+        self.scenario_order = scenario_order
+        self._scenarios: tuple[Scenario, ...] | None = None
+        if scenarios is not None:
+            seq = [scenarios] if isinstance(scenarios, (Scenario, Mapping, str, os.PathLike)) else scenarios
+            self._scenarios = tuple(_as_scenario(s) for s in seq)
+            if not self._scenarios:
+                raise ValueError("scenarios: must hold at least one scenario")
+            m_hi = max(s.n_tasks for s in self._scenarios)
+            n_hi = max(s.n_uavs for s in self._scenarios)
+        else:
+            self._task_range = _int_range(n_tasks, "n_tasks")
+            self._complexity = _float_range(complexity, "complexity")
+            if n_uavs < 1:
+                raise ValueError(f"n_uavs: must be >= 1, got {n_uavs}")
+            self.n_uavs, self.config = int(n_uavs), config or ScenarioConfig()
+            m_hi, n_hi = self._task_range[1], self.n_uavs
+        self.max_tasks = int(max_tasks) if max_tasks is not None else m_hi
+        self.max_uavs = int(max_uavs) if max_uavs is not None else max(n_hi, 2)
+        if self.max_tasks < m_hi or self.max_uavs < max(n_hi, 2):
+            raise ValueError(
+                f"max_tasks / max_uavs: need >= {m_hi} / {max(n_hi, 2)}, "
+                f"got {self.max_tasks} / {self.max_uavs}"
+            )
+        self.n_pairs = self.max_uavs * (self.max_uavs - 1) // 2
+        self.observation_space = observation_space(self.max_tasks, self.max_uavs)
+        self.action_space = spaces.Dict(
+            {
+                "assign": spaces.MultiDiscrete(np.full(self.max_tasks, self.max_uavs, dtype=np.int64)),
+                "topology": spaces.MultiBinary(self.n_pairs),
+                "split": spaces.Box(0.0, 1.0, (self.max_tasks, self.max_uavs), dtype=np.float32),
+            }
+        )
+        self._cycle = 0
+        self.scenario: Scenario | None = None
+        self.timeline: Timeline | None = None
+        self.last_decision: Decision | None = None
+        self._done = True
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode on a new scenario (see Starting State); returns ``(observation, info)``."""
+        super().reset(seed=seed)
+        index = -1
+        if options and options.get("scenario") is not None:
+            sc = _as_scenario(options["scenario"])
+        elif self._scenarios is not None:
+            if self.scenario_order == "sample":
+                index = int(self.np_random.integers(len(self._scenarios)))
+            else:
+                self._cycle = 0 if seed is not None else self._cycle
+                index = self._cycle % len(self._scenarios)
+                self._cycle += 1
+            sc = self._scenarios[index]
+        else:
+            lo, hi = self._task_range
+            m = int(self.np_random.integers(lo, hi + 1))
+            c_lo, c_hi = self._complexity
+            c = float(self.np_random.uniform(c_lo, c_hi)) if c_hi > c_lo else c_lo
+            sc = generate_scenario(self.np_random, self.n_uavs, m, c, self.config)
+        if sc.n_tasks > self.max_tasks or sc.n_uavs > self.max_uavs:
+            raise ValueError(
+                f"options['scenario']: {sc.n_uavs} UAVs / {sc.n_tasks} tasks exceed max_uavs / max_tasks "
+                f"{self.max_uavs} / {self.max_tasks}"
+            )
+        self.scenario, self.timeline = sc, Timeline(sc, flight_model=self.flight_model)
+        self._static = obs_static(sc, self.max_tasks, self.max_uavs)
+        self._step, self._n_infeasible, self._done, self.last_decision = 0, 0, False, None
+        info = {"epoch": 0, "time": 0.0, "n_tasks": sc.n_tasks, "n_uavs": sc.n_uavs, "scenario_index": index}
+        return build_observation(self._static, self.timeline), info
+
+    def step(self, action: Mapping[str, Any]):
+        """Decide the pending tasks and run the timeline to the next epoch (or the end).
+
+        Returns:
+            ``(observation, reward, terminated, truncated=False, info)``; see the class docstring.
+        """
+        decision, masked = self.action_to_decision(action)
+        return self._execute(decision, masked)
+
+    def step_decision(self, decision: Decision):
+        """Execute a :class:`Decision` (length M) at the current epoch; rows of started tasks are ignored.
+
+        Raises:
+            ValueError: the pending rows do not form a valid decision (a :class:`ValidationError`).
+        """
+        self._check_running()
+        tl = self.timeline
+        if len(decision.assign) != tl.n_tasks or len(decision.split) != tl.n_tasks:
+            raise ValueError(f"decision: needs {tl.n_tasks} assign entries and split rows")
+        pending = set(tl.unstarted)
+        decision = Decision(
+            assign=tuple(int(a) if m in pending else tl.assign[m] for m, a in enumerate(decision.assign)),
+            topology=decision.topology,
+            split=tuple(
+                tuple(r) if m in pending else tuple(tl.split[m]) for m, r in enumerate(decision.split)
+            ),
+        )
+        self._allocation_decision(decision).validate(self.scenario)
+        return self._execute(decision, {"assign": (), "topology": (), "split": ()})
+
+    def render(self):
+        """``"ansi"``: the timeline table (str); ``"rgb_array"``: map + Gantt image (uint8 ``[H, W, 3]``)."""
+        if self.render_mode is None or self.timeline is None:
+            return None
+        if self.render_mode == "ansi":
+            return render_ansi(self.timeline, self.last_decision, self._step)
+        return render_rgb(self.timeline, self.last_decision)
+
+    # ------------------------------------------------------------------ the decision process
+    def _check_running(self) -> None:
+        if self.timeline is None or self._done:
+            raise RuntimeError("UAVTaskAllocationEnv: call reset() before step() (the episode has ended)")
+
+    def _allocation_decision(self, decision: Decision) -> Decision:
+        """The decision the allocator sees: started tasks keep their sensing UAV and get a local split row, so
+        only pending tasks load the links (DESIGN.md §5)."""
+        tl = self.timeline
+        if len(tl.unstarted) == tl.n_tasks:
+            return decision
+        pending = set(tl.unstarted)
+        assign = tuple(a if m in pending else tl.assign[m] for m, a in enumerate(decision.assign))
+        split = tuple(row if m in pending else ((assign[m], 1.0),) for m, row in enumerate(decision.split))
+        return Decision(assign=assign, topology=decision.topology, split=split)
+
+    def _execute(self, decision: Decision, masked: dict[str, tuple]):
+        tl, sc = self.timeline, self.scenario
+        epoch, now, n_pending = self._step, tl.now, len(tl.unstarted)
+        alloc = allocate(sc, self._allocation_decision(decision), method=self.allocator)
+        tl.apply(decision.assign, decision.split, alloc.rates)
+        lam2 = algebraic_connectivity(decision.topology, sc.n_uavs)
+        connected = sc.n_uavs < 2 or lam2 > LAMBDA2_TOL
+        if self.predictor_labels:  # outcome of holding this decision to the end (the predictor's label)
+            twin = tl.fork()
+            twin.run()
+            lab = twin.outcome()
+            label_finish = np.zeros(self.max_tasks, dtype=np.float32)
+            label_finish[: sc.n_tasks] = lab.finish
+        done = tl.run(stop_at_epoch=self.reconfigure)
+        self._n_infeasible += not alloc.feasible
+        self._step += 1
+        self._done = done
+        self.last_decision = decision
+        reward = 0.0 if connected else -self.omega3
+        info: dict[str, Any] = {
+            "epoch": epoch,
+            "time": now,
+            "next_time": tl.now,
+            "reconfigurations": epoch,
+            "n_pending": n_pending,
+            "allocation_feasible": alloc.feasible,
+            "allocation_feasible_by_uav": tuple(sorted(alloc.feasible_by_uav.items())),
+            "n_infeasible_allocations": self._n_infeasible,
+            "lambda2": lam2,
+            "connected": connected,
+            "masked_assign": len(masked["assign"]),
+            "masked_topology": len(masked["topology"]),
+            "masked_split": len(masked["split"]),
+            "masked": dict(masked),
+            "decision": decision,
+            "n_tasks": sc.n_tasks,
+        }
+        if self.predictor_labels:
+            info["label_makespan"], info["label_finish"] = lab.makespan, label_finish
+        if done:
+            out = tl.outcome()
+            reward += self.omega1 * out.n_success - self.omega2 * out.makespan
+            info.update(outcome=out, n_success=out.n_success, weighted_success=out.weighted_success)
+            info["makespan"] = out.makespan
+        return build_observation(self._static, tl), float(reward), done, False, info
+
+    # ------------------------------------------------------------------ action <-> decision
+    def action_to_decision(self, action: Mapping[str, Any]) -> tuple[Decision, dict[str, tuple]]:
+        """Interpret an action (see the class docstring) at the current epoch.
+
+        Returns:
+            The :class:`Decision` (rows of started tasks hold their frozen values) and the masked parts:
+            ``{"assign": ((m, given, used), ...), "topology": ((i, j), ...), "split": ((m, j), ...)}``.
+
+        Raises:
+            ValueError: a missing / unknown key, a wrong shape or an invalid entry, naming the field.
+        """
+        self._check_running()
+        if not isinstance(action, Mapping):
+            raise ValueError(
+                f"action: expected a dict with keys assign, topology, split, got {type(action).__name__}"
+            )
+        extra = set(action) - {"assign", "topology", "split"}
+        if extra:
+            raise ValueError(f"action: unknown keys {sorted(map(str, extra))}")
+        mt, nu = self.max_tasks, self.max_uavs
+        assign_a = _field(action, "assign", (mt,), integral=True)
+        if assign_a.size and (assign_a.min() < 0 or assign_a.max() >= nu):
+            raise ValueError(f"action['assign']: entries must be in 0..{nu - 1}")
+        topo_a = _field(action, "topology", (self.n_pairs,), integral=True)
+        if topo_a.size and (topo_a.min() < 0 or topo_a.max() > 1):
+            raise ValueError("action['topology']: entries must be 0 or 1")
+        split_a = _field(action, "split", (mt, nu))
+        if split_a.size and (split_a.min() < 0 or split_a.max() > 1):
+            raise ValueError("action['split']: entries must be in [0, 1]")
+        tl, st = self.timeline, self._static
+        n, pairs, candidate = st.n_uavs, st.pairs, st.pair_candidate_list
+        topology, bad_links = [], []
+        members = [{i} for i in range(nu)]  # C_{i,m} = {i} ∪ N_i(A) per sensing UAV i
+        for k, bit in enumerate(topo_a.tolist()):
+            if bit:
+                i, j = pairs[k]
+                if candidate[k]:
+                    topology.append((i, j))
+                    members[i].add(j)
+                    members[j].add(i)
+                else:
+                    bad_links.append((i, j))
+        a_list, x = assign_a.tolist(), split_a.tolist()
+        assign_out, split_out = list(tl.assign), list(tl.split)
+        bad_assign, bad_split = [], []
+        for m in tl.unstarted:
+            i = a_list[m]
+            if i >= n:
+                bad_assign.append((m, i, i % n))
+                i %= n
+            assign_out[m] = i
+            c = members[i]
+            kept, total = [], 0.0
+            for j, v in enumerate(x[m]):
+                if v > 0.0:
+                    if j in c:
+                        kept.append((j, v))
+                        total += v
+                    else:
+                        bad_split.append((m, j))
+            split_out[m] = tuple((j, v / total) for j, v in kept) if total > 0.0 else ((i, 1.0),)
+        masked = {"assign": tuple(bad_assign), "topology": tuple(bad_links), "split": tuple(bad_split)}
+        dec = Decision(assign=tuple(assign_out), topology=tuple(topology), split=tuple(split_out))
+        return dec, masked
+
+    def decision_to_action(self, decision: Decision) -> dict[str, np.ndarray]:
+        """Encode a :class:`Decision` as an element of the action space (split in float32)."""
+        if self.scenario is None:
+            raise RuntimeError("UAVTaskAllocationEnv: call reset() first")
+        st = self._static
+        assign = np.zeros(self.max_tasks, dtype=np.int64)
+        assign[: len(decision.assign)] = decision.assign
+        topology = np.zeros(self.n_pairs, dtype=np.int8)
+        for i, j in decision.topology:
+            topology[st.pair_index[i, j]] = 1
+        split = np.zeros((self.max_tasks, self.max_uavs), dtype=np.float32)
+        for m, row in enumerate(decision.split):
+            for j, v in row:
+                split[m, j] += v
+        return {"assign": assign, "topology": topology, "split": split}
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def _field(action: Mapping[str, Any], key: str, shape: tuple[int, ...], integral: bool = False) -> np.ndarray:
+    """``action[key]`` as a finite numeric array of ``shape`` (integer-valued if ``integral``)."""
+    f = f"action['{key}']"
+    if key not in action:
+        raise ValueError(f"{f}: missing")
+    try:
+        a = np.asarray(action[key])
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{f}: not an array ({e})") from None
+    if a.shape != shape:
+        raise ValueError(f"{f}: expected shape {shape}, got {a.shape}")
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{f}: expected a numeric array, got dtype {a.dtype}")
+    if a.dtype.kind == "f":
+        if not np.isfinite(a).all():
+            raise ValueError(f"{f}: entries must be finite (got NaN or inf)")
+        if integral:
+            if not (a == np.round(a)).all():
+                raise ValueError(f"{f}: entries must be integers")
+            a = a.astype(np.int64)
+    return a
+
+
+def _as_scenario(s: ScenarioLike) -> Scenario:
+    if isinstance(s, Scenario):
+        return s
+    if isinstance(s, Mapping):
+        return Scenario.from_dict(dict(s))
+    if isinstance(s, (str, os.PathLike)):
+        with open(s, encoding="utf-8") as fh:
+            return Scenario.from_dict(json.load(fh))
+    raise ValueError(f"scenario: expected a Scenario, its JSON dict or a JSON path, got {type(s).__name__}")
+
+
+def _int_range(v: int | Sequence[int], name: str) -> tuple[int, int]:
+    lo, hi = (int(v), int(v)) if np.isscalar(v) else (int(v[0]), int(v[1]))
+    if not 1 <= lo <= hi:
+        raise ValueError(f"{name}: need 1 <= lo <= hi, got {v!r}")
+    return lo, hi
+
+
+def _float_range(v: float | Sequence[float], name: str) -> tuple[float, float]:
+    lo, hi = (float(v), float(v)) if np.isscalar(v) else (float(v[0]), float(v[1]))
+    if not 0.0 <= lo <= hi <= 1.0:
+        raise ValueError(f"{name}: need 0 <= lo <= hi <= 1, got {v!r}")
+    return lo, hi
+
+
+def register() -> None:
+    """Register :data:`ENV_ID` with gymnasium; a no-op when already registered (called on import)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="dualgraph.env:UAVTaskAllocationEnv")
+
+
+register()

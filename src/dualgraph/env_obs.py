@@ -1,0 +1,340 @@
+"""Observation space, observation builder and renderers of :class:`dualgraph.env.UAVTaskAllocationEnv`.
+
+Everything the policy sees is a fixed-shape ``float32`` array, padded to ``M_max`` tasks and ``N_max`` UAVs,
+scaled to O(1) by the constants below and clipped to ``[-OBS_BOUND, OBS_BOUND]`` (masks are 0/1). Time
+quantities are relative to the current decision time ``now`` and divided by :data:`TIME_SCALE`.
+
+The static part of an observation (scenario attributes, adjacency, edge features, masks) is built once per
+scenario and cached on the scenario object (like the timeline's constants); a step only copies it and writes
+the dynamic columns.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from gymnasium import spaces
+
+if TYPE_CHECKING:
+    from dualgraph.decision import Decision
+    from dualgraph.scenario import Scenario
+    from dualgraph.timeline import Timeline
+
+# ---------------------------------------------------------------------------------------------- scaling
+POS_SCALE = 100.0  # m (area side)
+RADIUS_SCALE = 10.0  # m
+DATA_SCALE = 16.0  # Mbit (max L_m)
+CYCLES_SCALE = 10.0  # Gcycles/Mbit (max c_m)
+TIME_SCALE = 58.0  # s (max deadline): deadlines, ready / start / finish / queue times, `now`
+VEL_SCALE = 14.0  # m/s (max v_max): velocity and v_max
+SENSE_SCALE = 8.0  # Mbit/s (rho_sen)
+PMAX_SCALE = 1.65  # W
+BMAX_SCALE = 42.0  # MHz
+FREQ_SCALE = 14.0  # GHz
+ACC_SCALE = 4.0  # m/s^2
+LOG_GAIN_SCALE = 4.0  # edge feature 0 is log10(g_ij) / 4 (g = 1e4 at 1 m -> 1.0)
+OBS_BOUND = 100.0  # every feature is clipped to [-OBS_BOUND, OBS_BOUND]
+
+TASK_FEATURES = (
+    "x",  # centre / POS_SCALE                              (eqTaskFeature q_m)
+    "y",
+    "radius",  # / RADIUS_SCALE
+    "data",  # L_m / DATA_SCALE
+    "cycles_per_bit",  # c_m / CYCLES_SCALE
+    "weight",  # w_m
+    "deadline",  # tau_m / TIME_SCALE (absolute)
+    "active",  # delta_act: started sensing, not finished by now
+    "completed",  # delta_cmp: finished by now
+    "slack",  # (tau_m - now) / TIME_SCALE
+    "ready_known",  # every predecessor's finish time is known
+    "until_ready",  # max(r_m - now, 0) / TIME_SCALE (0 if unknown)
+    "since_start",  # (now - S_m) / TIME_SCALE for started tasks, else 0
+    "until_finish",  # max(F_m - now, 0) / TIME_SCALE once F_m is known, else 0
+)
+UAV_FEATURES = (
+    "x",  # position once the current sensing job is done / POS_SCALE (eqUavFeature p_i)
+    "y",
+    "vx",  # / VEL_SCALE
+    "vy",
+    "sense_rate",  # / SENSE_SCALE
+    "p_max",  # / PMAX_SCALE
+    "b_max",  # / BMAX_SCALE
+    "cpu_freq",  # / FREQ_SCALE
+    "kappa",
+    "v_max",  # / VEL_SCALE
+    "a_max",  # / ACC_SCALE
+    "sensing_busy",  # max(Omega_sen - now, 0) / TIME_SCALE: time until free for sensing
+    "compute_busy",  # max(Omega_cmp - now, 0) / TIME_SCALE: time until the arrived blocks are computed
+)
+N_STATIC_TASK = 7
+N_STATIC_UAV = 11
+_TASK_SCALE = np.array([POS_SCALE, POS_SCALE, RADIUS_SCALE, DATA_SCALE, CYCLES_SCALE, 1.0, TIME_SCALE])
+_UAV_SCALE = np.array(
+    [POS_SCALE, POS_SCALE, VEL_SCALE, VEL_SCALE, SENSE_SCALE, PMAX_SCALE, BMAX_SCALE, FREQ_SCALE, 1.0]
+    + [VEL_SCALE, ACC_SCALE]
+)
+_MASKS = ("task_mask", "pending", "ready", "done")
+
+
+def observation_space(max_tasks: int, max_uavs: int) -> spaces.Dict:
+    """The ``Dict`` observation space for ``M_max = max_tasks``, ``N_max = max_uavs``."""
+    mt, nu = max_tasks, max_uavs
+    n_pairs = nu * (nu - 1) // 2
+
+    def box(shape: tuple[int, ...], lo: float = -OBS_BOUND, hi: float = OBS_BOUND) -> spaces.Box:
+        return spaces.Box(lo, hi, shape, dtype=np.float32)
+
+    return spaces.Dict(
+        {
+            "task_features": box((mt, len(TASK_FEATURES))),  # [M, F_task]
+            "uav_features": box((nu, len(UAV_FEATURES))),  # [N, F_uav]
+            "edge_features": box((nu, nu, 2)),  # [N, N, 2]: log10(g)/4, rho_LOS on candidate links
+            "task_adj": box((mt, mt), 0.0, 1.0),  # [M, M]: A_Task[p, m] = 1 iff m after p
+            "candidate_adj": box((nu, nu), 0.0, 1.0),  # [N, N]
+            "topology_mask": box((n_pairs,), 0.0, 1.0),  # [N(N-1)/2] candidate pairs, triu order
+            "started_uav": box((mt, nu), 0.0, 1.0),  # [M, N] one-hot sensing UAV of started tasks
+            "task_mask": box((mt,), 0.0, 1.0),
+            "pending": box((mt,), 0.0, 1.0),
+            "ready": box((mt,), 0.0, 1.0),
+            "done": box((mt,), 0.0, 1.0),
+            "uav_mask": box((nu,), 0.0, 1.0),
+            "time": box((1,), 0.0, OBS_BOUND),
+        }
+    )
+
+
+class _Layout:
+    """Scenario-independent helpers for the padded sizes: topology pairs and zero templates."""
+
+    def __init__(self, max_tasks: int, max_uavs: int):
+        self.iu, self.ju = np.triu_indices(max_uavs, 1)
+        self.pairs = list(zip(self.iu.tolist(), self.ju.tolist(), strict=True))
+        self.pair_index = np.full((max_uavs, max_uavs), -1, dtype=np.int64)
+        self.pair_index[self.iu, self.ju] = self.pair_index[self.ju, self.iu] = np.arange(len(self.iu))
+        self.zeros_tasks = np.zeros(max_tasks, dtype=np.float32)
+        self.zeros_started = np.zeros((max_tasks, max_uavs), dtype=np.float32)
+
+
+@functools.lru_cache(maxsize=16)
+def _layout(max_tasks: int, max_uavs: int) -> _Layout:
+    return _Layout(max_tasks, max_uavs)
+
+
+class ObsStatic:
+    """Per-scenario static observation parts (padded, float32) and action helpers.
+
+    Attributes:
+        arrays: static observation arrays by key (copied into each observation).
+        iu, ju / pairs: the ``np.triu_indices(N_max, 1)`` pairs; ``pair_candidate``: which are candidates.
+        pair_index: ``[N_max, N_max]`` index of pair ``(i, j)`` in the topology vector (-1 on the diagonal).
+    """
+
+    def __init__(self, scenario: Scenario, max_tasks: int, max_uavs: int):
+        m, n = scenario.n_tasks, scenario.n_uavs
+        lay = _layout(max_tasks, max_uavs)
+        self.iu, self.ju, self.pairs, self.pair_index = lay.iu, lay.ju, lay.pairs, lay.pair_index
+        self.zeros_tasks, self.zeros_started = lay.zeros_tasks, lay.zeros_started
+        self.n_tasks, self.n_uavs = m, n
+        self.deadline = scenario.task_array[:, 6].tolist()
+        tf = np.zeros((max_tasks, len(TASK_FEATURES)), dtype=np.float32)
+        tf[:m, :N_STATIC_TASK] = scenario.task_array / _TASK_SCALE
+        uf = np.zeros((max_uavs, len(UAV_FEATURES)), dtype=np.float32)
+        uf[:n, :N_STATIC_UAV] = scenario.uav_array / _UAV_SCALE
+        ef = np.zeros((max_uavs, max_uavs, 2), dtype=np.float32)
+        ca = np.zeros((max_uavs, max_uavs), dtype=np.float32)
+        for lk in scenario.links:
+            i, j = lk.i, lk.j
+            ef[i, j, 0] = ef[j, i, 0] = math.log10(lk.gain) / LOG_GAIN_SCALE
+            ef[i, j, 1] = ef[j, i, 1] = lk.los
+            ca[i, j] = ca[j, i] = 1.0
+        ta = np.zeros((max_tasks, max_tasks), dtype=np.float32)
+        for p, q in scenario.deps:
+            ta[p, q] = 1.0
+        self.pair_candidate = ca[self.iu, self.ju] > 0  # [P] bool
+        self.pair_candidate_list = self.pair_candidate.tolist()
+        task_mask = np.zeros(max_tasks, dtype=np.float32)
+        task_mask[:m] = 1.0
+        uav_mask = np.zeros(max_uavs, dtype=np.float32)
+        uav_mask[:n] = 1.0
+        for a in (tf, uf, ef):
+            np.clip(a, -OBS_BOUND, OBS_BOUND, out=a)
+        self.arrays = {
+            "task_features": tf,
+            "uav_features": uf,
+            "edge_features": ef,
+            "task_adj": ta,
+            "candidate_adj": ca,
+            "topology_mask": self.pair_candidate.astype(np.float32),
+            "task_mask": task_mask,
+            "uav_mask": uav_mask,
+        }
+
+
+def obs_static(scenario: Scenario, max_tasks: int, max_uavs: int) -> ObsStatic:
+    """The cached :class:`ObsStatic` of ``scenario`` for these padded sizes."""
+    cache = scenario.__dict__.setdefault("_env_obs_static", {})  # same mechanism as functools.cached_property
+    key = (max_tasks, max_uavs)
+    st = cache.get(key)
+    if st is None:
+        st = cache[key] = ObsStatic(scenario, max_tasks, max_uavs)
+    return st
+
+
+def build_observation(st: ObsStatic, tl: Timeline) -> dict[str, np.ndarray]:
+    """The observation at ``tl.now``, in new arrays (see :data:`TASK_FEATURES`, :data:`UAV_FEATURES`)."""
+    now, inv_t, bound = tl.now, 1.0 / TIME_SCALE, OBS_BOUND
+    m_count, n = st.n_tasks, st.n_uavs
+    start, finish, ready, deadline, assign = tl.start, tl.finish, tl.ready, st.deadline, tl.assign
+    feats, pend, rdy, done_l, started_at = [], [], [], [], []  # feats: TASK_FEATURES[N_STATIC_TASK:]
+    for m in range(m_count):
+        s, f = start[m], finish[m]
+        slack = (deadline[m] - now) * inv_t
+        if s is None:
+            r = ready[m]
+            if r is None:
+                feats.append((0.0, 0.0, slack, 0.0, 0.0, 0.0, 0.0))
+                rdy.append(0.0)
+            else:
+                feats.append((0.0, 0.0, slack, 1.0, (r - now) * inv_t if r > now else 0.0, 0.0, 0.0))
+                rdy.append(1.0 if r <= now else 0.0)
+            pend.append(1.0)
+            done_l.append(0.0)
+        else:
+            done = 1.0 if f is not None and f <= now else 0.0
+            until = (f - now) * inv_t if f is not None and f > now else 0.0
+            feats.append((1.0 - done, done, slack, 1.0, 0.0, (now - s) * inv_t, until))
+            pend.append(0.0)
+            rdy.append(0.0)
+            done_l.append(done)
+            started_at.append((m, assign[m]))
+    a = st.arrays
+    tf = a["task_features"].copy()
+    dyn = tf[:m_count, N_STATIC_TASK:]  # [M, 7] view
+    dyn[:] = feats
+    np.clip(dyn, -bound, bound, out=dyn)
+    pending = st.zeros_tasks.copy()
+    pending[:m_count] = pend
+    rdy_mask = st.zeros_tasks.copy()
+    rdy_mask[:m_count] = rdy
+    done_mask = st.zeros_tasks.copy()
+    done_mask[:m_count] = done_l
+    started = st.zeros_started.copy()
+    for m, i in started_at:
+        started[m, i] = 1.0
+    uf = a["uav_features"].copy()
+    uf[:n, :2] = tl.pos
+    uf[:n, :2] *= 1.0 / POS_SCALE
+    uf[:n, N_STATIC_UAV:] = [
+        ((o - now) * inv_t if o > now else 0.0, (c - now) * inv_t if c > now else 0.0)
+        for o, c in zip(tl.omega_sen, tl.omega_cmp, strict=True)
+    ]
+    np.clip(uf, -bound, bound, out=uf)
+    return {
+        "task_features": tf,
+        "uav_features": uf,
+        "edge_features": a["edge_features"].copy(),
+        "task_adj": a["task_adj"].copy(),
+        "candidate_adj": a["candidate_adj"].copy(),
+        "topology_mask": a["topology_mask"].copy(),
+        "started_uav": started,
+        "task_mask": a["task_mask"].copy(),
+        "pending": pending,
+        "ready": rdy_mask,
+        "done": done_mask,
+        "uav_mask": a["uav_mask"].copy(),
+        "time": np.array([min(now / TIME_SCALE, OBS_BOUND)], dtype=np.float32),
+    }
+
+
+def algebraic_connectivity(pairs, n: int) -> float:
+    """Implements the lambda_2 of eq. eqConnectivityPenalty: second-smallest eigenvalue of the Laplacian of
+    the graph on ``n`` nodes with undirected edges ``pairs`` (``numpy.linalg.eigvalsh``); 0.0 for
+    ``n < 2``."""
+    if n < 2:
+        return 0.0
+    lap = np.zeros((n, n))  # [N, N]
+    if pairs:
+        p = np.asarray(pairs)
+        lap[p[:, 0], p[:, 1]] = lap[p[:, 1], p[:, 0]] = -1.0
+        np.fill_diagonal(lap, -lap.sum(axis=1))
+    return float(np.linalg.eigvalsh(lap)[1])
+
+
+# ---------------------------------------------------------------------------------------------- rendering
+def render_ansi(tl: Timeline, decision: Decision | None, step: int) -> str:
+    """The timeline as a text table: per task its state, sensing UAV, S, C_sen, F, deadline and blocks."""
+    sc = tl.scenario
+    topo = "-" if decision is None else " ".join(f"{i}-{j}" for i, j in decision.topology) or "(none)"
+    lines = [f"t = {tl.now:.3f} s   decisions: {step}   epoch: {tl.epoch}   topology: {topo}"]
+    lines.append(
+        f"{'task':>4} {'state':<8} {'uav':>3} {'S':>8} {'C_sen':>8} {'F':>8} {'tau':>7} ok  "
+        "blocks j:D@start-finish"
+    )
+
+    def fmt(v: float | None) -> str:
+        return f"{v:8.3f}" if v is not None else f"{'-':>8}"
+
+    for m, t in enumerate(sc.tasks):
+        s, f = tl.start[m], tl.finish[m]
+        state = "pending" if s is None else ("done" if f is not None and f <= tl.now else "active")
+        uav = str(tl.assign[m]) if s is not None else "-"
+        ok = "-" if f is None else ("y" if f <= t.deadline else "n")
+        blocks = " ".join(f"{b.j}:{b.data:.2f}@{b.start:.2f}-{b.finish:.2f}" for b in sorted(tl.blocks[m]))
+        lines.append(
+            f"{m:>4} {state:<8} {uav:>3} {fmt(s)} {fmt(tl.sensing_done[m])} {fmt(f)} {t.deadline:7.2f} "
+            f"{ok:<3} {blocks}"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def render_rgb(tl: Timeline, decision: Decision | None) -> np.ndarray:
+    """An ``H x W x 3`` uint8 image: map (UAVs, tasks, candidate / retained links, assignment) and a Gantt
+    chart (sensing bars and compute blocks per UAV, the current time as a line); matplotlib Agg backend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    sc = tl.scenario
+    fig = Figure(figsize=(10, 4.5), dpi=80)
+    FigureCanvasAgg(fig)
+    ax_map, ax_g = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.4]})
+    colors = [f"C{m % 10}" for m in range(sc.n_tasks)]
+    ua = sc.uav_array
+    for i, j in sc.candidate_pairs:
+        ax_map.plot(ua[[i, j], 0], ua[[i, j], 1], color="0.85", lw=0.8, zorder=1)
+    for i, j in decision.topology if decision is not None else ():
+        ax_map.plot(ua[[i, j], 0], ua[[i, j], 1], color="0.3", lw=2.0, zorder=2)
+    for m, t in enumerate(sc.tasks):
+        ax_map.add_patch(Circle(t.center, max(t.radius, 1.0), color=colors[m], alpha=0.4, zorder=3))
+        ax_map.annotate(f"T{m}", t.center, ha="center", va="center", fontsize=8, zorder=5)
+        if decision is not None:
+            i = tl.assign[m] if tl.start[m] is not None else decision.assign[m]
+            ax_map.plot(
+                [ua[i, 0], t.center[0]], [ua[i, 1], t.center[1]], "--", color=colors[m], lw=1, zorder=2
+            )
+    ax_map.scatter(ua[:, 0], ua[:, 1], marker="^", s=60, color="k", zorder=4)
+    pos = np.asarray(tl.pos)
+    ax_map.scatter(pos[:, 0], pos[:, 1], marker="^", s=30, facecolors="none", edgecolors="r", zorder=4)
+    for i in range(sc.n_uavs):
+        ax_map.annotate(f"U{i}", ua[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=8)
+    ax_map.set_aspect("equal")
+    ax_map.set_title("map (black: start, red: current)", fontsize=9)
+    for m in range(sc.n_tasks):
+        if tl.start[m] is not None:
+            i = tl.assign[m]
+            ax_g.barh(
+                i - 0.2, tl.sensing_done[m] - tl.start[m], left=tl.start[m], height=0.35, color=colors[m]
+            )
+        for b in tl.blocks[m]:
+            ax_g.barh(b.j + 0.2, b.finish - b.start, left=b.start, height=0.35, color=colors[m], hatch="//")
+    ax_g.axvline(tl.now, color="r", lw=1)
+    ax_g.set_yticks(range(sc.n_uavs), [f"U{i}" for i in range(sc.n_uavs)])
+    ax_g.set_ylim(sc.n_uavs - 0.5, -0.5)
+    ax_g.set_xlabel("time (s)")
+    ax_g.set_title("Gantt (upper: sensing, lower hatched: computing)", fontsize=9)
+    fig.tight_layout()
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
