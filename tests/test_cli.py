@@ -122,3 +122,16 @@ def test_module_entry_point(tmp_path):
         [sys.executable, "-m", "dualgraph", "simulate", "x.json"], capture_output=True, text=True
     )
     assert p.returncode == 2 and "Traceback" not in p.stderr
+
+
+def test_solve_and_nl2graph_are_wired(capsys, tmp_path):
+    code, _, _ = run_cli(["scenario", "--tasks", "3", "--seed", "2", "-o", str(tmp_path / "s.json")], capsys)
+    assert code == 0
+    code, out, err = run_cli(["solve", str(tmp_path / "s.json"), "--method", "greedy"], capsys)
+    assert code == 0, err
+    line = json.loads(out.strip().splitlines()[0])
+    assert set(line) >= {"decision", "rates", "outcome"} and len(line["decision"]["assign"]) == 3
+    code, out, err = run_cli(["nl2graph", "survey A at (20, 30); then B at (50, 60)"], capsys)
+    assert code == 0 and json.loads(out)["deps"] == [["A", "B"]]
+    code, out, err = run_cli(["nl2graph", "A at (1, 2) after Q"], capsys)
+    assert code == 2 and "unknown task 'Q'" in err and err.count("\n") == 1

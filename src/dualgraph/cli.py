@@ -114,6 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
     m.add_argument("--flight-model", choices=("constant", "trapezoid"), default="constant")
     m.set_defaults(func=_cmd_simulate)
+    from dualgraph.evaluation import add_solve_parser
+    from dualgraph.language.cli import add_nl2graph_parser
+
+    add_solve_parser(sub)
+    add_nl2graph_parser(sub)
     return p
 
 

@@ -1,0 +1,239 @@
+"""Kinematic execution of an allocation's plan (paper Sec. IV-B, application case), :mod:`dualgraph.control`.
+
+The UAVs fly the outcome's plan under PD + CBF safety filter; the compute stage is re-timed on the kinematic
+sensing times; each task's image frames are given to its computing UAVs by the split ratios.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+from dualgraph.control import ControlConfig, Reference, Trajectory, control_step, integrate
+from dualgraph.timeline import Block
+
+if TYPE_CHECKING:
+    from dualgraph.decision import Decision
+    from dualgraph.scenario import Scenario
+    from dualgraph.timeline import Outcome
+
+
+class FrameRange(NamedTuple):
+    """Image frames ``[start, stop)`` of one task computed by UAV ``j``."""
+
+    j: int
+    start: int
+    stop: int
+
+
+def assign_frames(n_frames: int, split_row: Sequence[tuple[int, float]]) -> tuple[FrameRange, ...]:
+    """Split frame indices ``0 .. n_frames-1`` by the ratios ``x_jim`` (largest-remainder rounding, ties to
+    the lower UAV index) into contiguous ranges in increasing ``j``; UAVs with zero frames are left out."""
+    row = sorted((int(j), float(x)) for j, x in split_row if x > 0)
+    total = sum(x for _, x in row)
+    if not row or n_frames <= 0:
+        return ()
+    quota = [n_frames * x / total for _, x in row]
+    base = [math.floor(q) for q in quota]
+    order = sorted(range(len(row)), key=lambda k: (-(quota[k] - base[k]), row[k][0]))
+    for k in order[: n_frames - sum(base)]:
+        base[k] += 1
+    out, at = [], 0
+    for (j, _), c in zip(row, base, strict=True):
+        if c:
+            out.append(FrameRange(j, at, at + c))
+            at += c
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Execution:
+    """A kinematic flight of an allocation's plan (see :func:`execute`). Per-task tuples are in task order.
+
+    Attributes:
+        trajectory: the sampled flight (until the last sensing ends). start / arrive / sensing_done /
+            finish: kinematic flight start, waypoint arrival, ``C_m^sen`` and ``F_m`` (s). blocks: the
+            kinematic compute blocks. makespan: kinematic ``max_m F_m``. timeline_makespan: the outcome's.
+        frames, n_frames: image frame ranges per task and their count. min_separation (m), max_speed /
+            max_accel (per UAV, m/s and m/s^2), n_relaxed (UAV-steps with relaxed CBF), completed (every
+            task finished before ``t_max``).
+    """
+
+    trajectory: Trajectory
+    start: tuple[float, ...]
+    arrive: tuple[float, ...]
+    sensing_done: tuple[float, ...]
+    finish: tuple[float, ...]
+    blocks: tuple[tuple[Block, ...], ...]
+    makespan: float
+    timeline_makespan: float
+    frames: tuple[tuple[FrameRange, ...], ...]
+    n_frames: tuple[int, ...]
+    min_separation: float
+    max_speed: tuple[float, ...]
+    max_accel: tuple[float, ...]
+    n_relaxed: int
+    completed: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (no trajectory samples)."""
+        return {
+            "makespan": self.makespan,
+            "timeline_makespan": self.timeline_makespan,
+            "completed": self.completed,
+            "min_separation": self.min_separation,
+            "max_speed": list(self.max_speed),
+            "max_accel": list(self.max_accel),
+            "n_relaxed": self.n_relaxed,
+            "tasks": [
+                {
+                    "start": self.start[m],
+                    "arrive": self.arrive[m],
+                    "sensing_done": self.sensing_done[m],
+                    "finish": self.finish[m],
+                    "n_frames": self.n_frames[m],
+                    "frames": [list(f) for f in self.frames[m]],
+                    "blocks": [b._asdict() for b in self.blocks[m]],
+                }
+                for m in range(len(self.start))
+            ],
+        }
+
+
+def execute(
+    scenario: Scenario,
+    decision: Decision,
+    outcome: Outcome,
+    dt: float = 0.05,
+    config: ControlConfig | None = None,
+    frame_size: float = 0.5,
+    t_max: float | None = None,
+) -> Execution:
+    """Fly the plan of ``outcome`` with PD + CBF filter and re-time the compute stage on the kinematic times.
+
+    Each UAV visits its tasks' waypoints ``q_{i->m}`` (the outcome's) in the order of the outcome's start
+    times; it leaves for task m once it is idle and m is ready (all predecessors finished, kinematically), has
+    arrived when its reference has ended and it is within ``arrive_tol`` m (``arrive_tol + d_min`` if another
+    UAV is closer than ``d_min`` to the waypoint, which the safety filter would never let it reach) and
+    ``arrive_speed`` m/s of the waypoint, then hovers there for ``T_sen = L_m / rho_i``.
+
+    Compute stage: each block of the outcome keeps its transmit time (arrival minus ``C_m^sen``) and its
+    compute time, so its arrival is shifted by the task's kinematic ``C_m^sen``; the FCFS queues and ``F_m``
+    (eq. eqTaskFinishTimeSystemEn) are then recomputed with the timeline's rules.
+    The compute stage uses the continuous split ratios; the frame ranges (``round(L_m / frame_size)`` frames,
+    :func:`assign_frames`) say which images each computing UAV processes.
+
+    The timeline flies at ``v_max`` from the start without acceleration, so the kinematic makespan is
+    normally >= the timeline's; it can be shorter only by the arrival tolerance and by FCFS re-orderings.
+
+    Args:
+        scenario, decision, outcome: the plan (``outcome`` from :func:`dualgraph.simulate` of ``decision``).
+        dt: control step (s); overrides ``config.dt``. config: gains and safety constants.
+        frame_size: Mbit per image frame. t_max: stop the flight here (default ``3 T_timeline + 120`` s).
+    """
+    cfg = replace(config or ControlConfig(), dt=dt)
+    n, m_count = scenario.n_uavs, scenario.n_tasks
+    ua, ta = scenario.uav_array, scenario.task_array
+    p, v = ua[:, 0:2].copy(), ua[:, 2:4].copy()
+    a_max, v_max = ua[:, 10].copy(), ua[:, 9].copy()
+    t_max = 3.0 * outcome.makespan + 120.0 if t_max is None else t_max
+    plan = [
+        sorted((m for m in range(m_count) if decision.assign[m] == i), key=lambda m: (outcome.start[m], m))
+        for i in range(n)
+    ]
+    nan = math.nan
+    start, arrive, sen_done, finish = ([nan] * m_count for _ in range(4))
+    ready: list[float | None] = [None if scenario.preds[m] else 0.0 for m in range(m_count)]
+    preds_left = [len(scenario.preds[m]) for m in range(m_count)]
+    blocks: list[list[Block]] = [[] for _ in range(m_count)]
+    n_left = [len(outcome.blocks[m]) for m in range(m_count)]
+    arrivals: list[tuple[float, int, int, float, float]] = []  # (arrival, m, j, D, T_cmp)
+    omega_cmp = [0.0] * n
+    ref = Reference(p, v_max, cfg.ref_accel * a_max)  # to the current waypoint, or hover where it waits
+    current: list[int | None] = [None] * n  # task being flown to / sensed
+    nxt = [0] * n
+    t, k, relaxed, sensed = 0.0, 0, 0, 0
+    ts, ps, vs, us = [], [], [], []
+
+    def task_done(m: int, f: float) -> None:
+        finish[m] = f
+        for s in scenario.succs[m]:
+            preds_left[s] -= 1
+            if preds_left[s] == 0:
+                ready[s] = max(finish[q] for q in scenario.preds[s])
+
+    def compute_until(t_now: float) -> None:  # FCFS compute of the blocks arrived by t_now, in arrival order
+        while arrivals and arrivals[0][0] <= t_now:
+            arr, m, j, d, t_cmp = heapq.heappop(arrivals)
+            b_st = max(arr, omega_cmp[j])
+            omega_cmp[j] = b_st + t_cmp
+            blocks[m].append(Block(j, d, arr, b_st, b_st + t_cmp))
+            n_left[m] -= 1
+            if n_left[m] == 0:
+                task_done(m, max(b.finish for b in blocks[m]))
+
+    while sensed < m_count and t <= t_max:
+        for i in range(n):  # sensing completions -> block arrivals
+            m = current[i]
+            if m is not None and sen_done[m] <= t:
+                current[i] = None
+                sensed += 1
+                shift = sen_done[m] - outcome.sensing_done[m]  # transmit and compute times are kept
+                for b in outcome.blocks[m]:
+                    heapq.heappush(arrivals, (b.arrival + shift, m, b.j, b.data, b.finish - b.start))
+                if not outcome.blocks[m]:
+                    task_done(m, sen_done[m])
+        compute_until(t)
+        for i in range(n):  # departures
+            if current[i] is None and nxt[i] < len(plan[i]):
+                m = plan[i][nxt[i]]
+                if ready[m] is not None and ready[m] <= t:
+                    current[i], nxt[i], start[m] = m, nxt[i] + 1, t
+                    ref.go(i, p[i], outcome.waypoint[m])
+        p_ref, v_ref, ref_done = ref.at()
+        for i in range(n):
+            m = current[i]
+            if m is not None and math.isnan(arrive[m]) and math.hypot(*v[i]) <= cfg.arrive_speed:
+                gap = np.linalg.norm(p - ref.goal[i], axis=-1)
+                tol = cfg.arrive_tol if ref_done[i] else -1.0
+                if np.delete(gap, i).min(initial=math.inf) < cfg.d_min:  # waypoint occupied by another UAV
+                    tol = cfg.arrive_tol + cfg.d_min
+                if gap[i] <= tol:
+                    arrive[m] = t
+                    sen_done[m] = t + ta[m, 3] / ua[i, 4]
+        if sensed == m_count:
+            break
+        u, r = control_step(p, v, p_ref, v_ref, ref.goal, a_max, v_max, cfg)
+        ref.advance(p, p_ref, cfg.dt, cfg.lag)
+        relaxed += r
+        ts.append(t), ps.append(p), vs.append(v), us.append(u)
+        p, v = integrate(p, v, u, cfg.dt)
+        k += 1
+        t = k * cfg.dt
+    ts.append(t), ps.append(p), vs.append(v), us.append(np.zeros_like(p))
+    compute_until(math.inf)
+    traj = Trajectory(np.array(ts), np.stack(ps), np.stack(vs), np.stack(us), relaxed)
+    completed = not any(math.isnan(f) for f in finish)
+    n_frames = tuple(max(1, round(ta[m, 3] / frame_size)) for m in range(m_count))
+    return Execution(
+        trajectory=traj,
+        start=tuple(start),
+        arrive=tuple(arrive),
+        sensing_done=tuple(sen_done),
+        finish=tuple(finish),
+        blocks=tuple(tuple(sorted(b)) for b in blocks),
+        makespan=max(finish) if completed else math.inf,
+        timeline_makespan=outcome.makespan,
+        frames=tuple(assign_frames(n_frames[m], decision.split[m]) for m in range(m_count)),
+        n_frames=n_frames,
+        min_separation=traj.min_separation,
+        max_speed=tuple(np.linalg.norm(traj.v, axis=-1).max(axis=0).tolist()),
+        max_accel=tuple(np.linalg.norm(traj.u, axis=-1).max(axis=0).tolist()),
+        n_relaxed=relaxed,
+        completed=completed,
+    )
