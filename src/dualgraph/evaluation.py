@@ -30,6 +30,7 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -394,6 +395,19 @@ def solve_files(
 
 def _cmd_solve(args: argparse.Namespace) -> None:
     kwargs: dict[str, Any] = {}
+    if args.method == "policy":
+        if not args.checkpoint:
+            raise ValidationError("--checkpoint", "is required with --method policy")
+        if not os.path.exists(args.checkpoint):
+            raise ValidationError("--checkpoint", f"{args.checkpoint}: no such file")
+        from dualgraph.nn.method import PolicyMethod  # torch is imported only here
+
+        method: str | Method = PolicyMethod.from_checkpoint(
+            args.checkpoint, mode="greedy", k=args.k, seed=args.seed
+        )
+        for line in solve_files(args.files, method, allocator=args.allocator):
+            print(json.dumps(line))
+        return
     if args.method == "random":
         kwargs["rng"] = args.seed
     if args.method == "oracle":
@@ -406,7 +420,11 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
     p = subparsers.add_parser("solve", help="decide scenario files with a baseline; one JSON line per file")
     p.add_argument("files", nargs="+", metavar="FILE", help="scenario JSON (§9), or a case file holding one")
-    p.add_argument("--method", choices=METHOD_NAMES, default="greedy")
+    p.add_argument("--method", choices=(*METHOD_NAMES, "policy"), default="greedy")
+    p.add_argument("--checkpoint", help="trained policy checkpoint (with --method policy)")
+    p.add_argument(
+        "--k", type=int, default=4, help="best-of-K candidates of the policy (predictor selection)"
+    )
     p.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
     p.add_argument("--seed", type=int, default=0, help="seed of the random method")
     p.add_argument("--jobs", type=int, default=1, help="worker processes of the oracle")

@@ -1,0 +1,33 @@
+# Main config of scripts/train.py. Groups: env, model, algo, train; experiment/* hold only changes.
+defaults:
+  - env: default
+  - model: attention
+  - algo: ppo
+  - train: default
+  - _self_
+  - experiment: null
+
+seed: 0
+# split rule of the final policy (stage 3 and evaluation): learn | mean (Mean Split) | none (No Split)
+split: learn
+# topology rule of the final policy: learn | all (every candidate link)
+topology: learn
+resume: null          # path to a checkpoint.pt to continue from
+save_to: null         # also copy the final checkpoint (+ config and evaluation table) here
+progress: true
+torch_threads: 1     # tiny tensors: one thread is fastest and robust to a busy machine
+
+eval:
+  n_seeds: 20         # test seeds per (n_tasks, complexity) cell, from dualgraph.evaluation.eval_seeds
+  n_tasks: [2, 4, 6]
+  complexity: [0.25, 0.75]
+  mode: greedy        # policy mode at evaluation: greedy | sample
+  k: 4                # best-of-K by the predictor
+  baselines: [greedy]
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false
+save_name: default  # file name (without .pt) under save_to

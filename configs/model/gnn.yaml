@@ -1,0 +1,5 @@
+# GNN PPO ablation: equal-weight aggregation instead of attention.
+defaults:
+  - attention
+  - _self_
+encoder: gnn

@@ -1,0 +1,5 @@
+# MLP PPO ablation: no message passing, node MLPs only.
+defaults:
+  - attention
+  - _self_
+encoder: mlp

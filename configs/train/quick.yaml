@@ -1,0 +1,8 @@
+# A smoke-test budget (< 2 min): tiny stages, used by the tests.
+_target_: dualgraph.rl.stages.TrainConfig
+pretrain_rollouts: 1
+pretrain_epochs: 2
+pretrain_lr: 1.0e-3
+assign_updates: 2
+joint_updates: 2
+checkpoint_every: 2

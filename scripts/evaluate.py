@@ -1,0 +1,86 @@
+"""Quality benchmark: a trained policy against Greedy, HEFT and the oracle on held-out test seeds.
+
+    python scripts/evaluate.py --checkpoint checkpoints/default.pt            # 240 episodes, M = 1..6
+    python scripts/evaluate.py --checkpoint ... --seeds-per-cell 3 --no-oracle
+
+The grid is M = 1..6 x complexity {0.05, 0.35, 0.65, 0.95} x ``--seeds-per-cell`` test seeds (from
+``dualgraph.evaluation.eval_seeds``, disjoint from training seeds), N = 5, with reconfiguration. Prints
+mean ± 95 % CI of makespan and completed tasks per method, the paired difference to Greedy, and the gap
+to the oracle (same scenarios); writes every episode to ``--out`` (CSV).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections import defaultdict
+
+import numpy as np
+import torch
+
+from dualgraph.baselines import make_method
+from dualgraph.evaluation import aggregate, eval_seeds, evaluate, mean_ci, write_csv
+from dualgraph.nn.method import PolicyMethod
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--seeds-per-cell", type=int, default=10)
+    ap.add_argument("--modes", nargs="+", default=["greedy:4", "greedy:1", "sample:4"], help="MODE:K")
+    ap.add_argument("--baselines", nargs="+", default=["greedy", "heft"])
+    ap.add_argument("--no-oracle", action="store_true")
+    ap.add_argument("--no-reconfigure", action="store_true")
+    ap.add_argument("--out", default="results/quality.csv")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    methods = {}
+    for spec in args.modes:
+        mode, k = spec.split(":")
+        methods[f"policy[{mode},K={k}]"] = PolicyMethod.from_checkpoint(args.checkpoint, mode=mode, k=int(k))
+    for name in args.baselines:
+        methods[name] = make_method(name)
+    if not args.no_oracle:
+        methods["oracle"] = make_method("oracle")
+    t0 = time.perf_counter()
+    recs = evaluate(
+        methods,
+        seeds=eval_seeds(args.seeds_per_cell),
+        n_uavs=5,
+        n_tasks=[1, 2, 3, 4, 5, 6],
+        complexity=[0.05, 0.35, 0.65, 0.95],
+        reconfigure=not args.no_reconfigure,
+    )
+    wall = time.perf_counter() - t0
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    write_csv(recs, args.out)
+    n_ep = len(recs) // len(methods)
+    print(
+        f"{n_ep} episodes per method (M = 1..6 x 4 complexities x {args.seeds_per_cell} seeds), {wall:.0f} s"
+    )
+    by_key: dict[str, dict[tuple, object]] = defaultdict(dict)
+    for r in recs:
+        by_key[r.method][(r.seed, r.n_tasks, r.complexity)] = r
+    ref = by_key["greedy"] if "greedy" in by_key else None
+    orc = by_key.get("oracle")
+    print(f"{'method':<20}{'makespan (s)':>18}{'completed':>16}{'Δ vs greedy':>22}{'gap to oracle':>15}")
+    for row in aggregate(recs, by=("method",)):
+        name = row["method"]
+        line = (
+            f"{name:<20}{row['makespan_mean']:>10.3f} ± {row['makespan_ci']:<5.2f}"
+            f"{row['n_success_mean']:>9.3f} ± {row['n_success_ci']:<4.2f}"
+        )
+        keys = list(by_key[name])
+        if ref is not None:
+            d = [by_key[name][k].makespan - ref[k].makespan for k in keys]
+            m, h = mean_ci(d)
+            line += f"{m:>15.3f} ± {h:<6.3f}"
+        if orc is not None:
+            gap = [(by_key[name][k].makespan - orc[k].makespan) / orc[k].makespan for k in keys]
+            line += f"{100 * np.mean(gap):>13.2f} %"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,71 @@
+"""The trained policy as a method of the evaluation harness / CLI (same interface as the baselines)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from dualgraph.baselines import Method
+from dualgraph.decision import Decision
+from dualgraph.env_obs import build_observation, obs_static
+from dualgraph.nn.policy import Actions, DualGraphPolicy
+from dualgraph.scenario import Scenario
+from dualgraph.timeline import Timeline
+
+
+def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | None) -> Decision:
+    """One policy decision (batch of 1) → a validated-shape :class:`Decision` for ``scenario``.
+
+    Links are restricted to candidates, split rows to ``C_{i,m}`` (renormalised; all zero → local), and
+    started tasks keep their frozen assignment and split.
+    """
+    n, m = scenario.n_uavs, scenario.n_tasks
+    adj = act.adj[0, :n, :n].cpu().numpy() & scenario.candidate_adj
+    assign = act.assign[0, :m].cpu().numpy().astype(int)
+    x = act.split[0, :m, :n].detach().cpu().numpy().astype(float)
+    started = set(range(m)) - set(timeline.unstarted) if timeline is not None else set()
+    for k in range(m):
+        if k in started:
+            assign[k] = timeline.assign[k]
+            x[k] = 0.0
+            for j, v in timeline.split[k]:
+                x[k, j] = v
+            continue
+        i = assign[k]
+        ok = adj[i].copy()
+        ok[i] = True
+        x[k] = np.where(ok, x[k], 0.0)
+        s = x[k].sum()
+        if s <= 0:
+            x[k] = 0.0
+            x[k, i] = 1.0
+        else:
+            x[k] /= s
+    return Decision.from_arrays(assign, adj, x)
+
+
+class PolicyMethod(Method):
+    """Decide with a :class:`DualGraphPolicy` (``mode`` greedy/sample, best-of-``k`` by the predictor)."""
+
+    def __init__(
+        self, policy: DualGraphPolicy, mode: str = "greedy", k: int = 4, seed: int = 0, name: str = "policy"
+    ):
+        self.policy, self.mode, self.k, self.name = policy.eval(), mode, k, name
+        self.gen = torch.Generator().manual_seed(seed)
+
+    @classmethod
+    def from_checkpoint(cls, path: str, **kw) -> PolicyMethod:
+        return cls(DualGraphPolicy.from_checkpoint(path), **kw)
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self.gen.manual_seed(int(seed))
+
+    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        tl = timeline
+        if tl is None:
+            tl = Timeline(scenario)
+        st = obs_static(scenario, scenario.n_tasks, max(scenario.n_uavs, 2))
+        obs = build_observation(st, tl)
+        act, _ = self.policy.act(obs, mode=self.mode, k=self.k, generator=self.gen)
+        return actions_to_decision(act, scenario, timeline)

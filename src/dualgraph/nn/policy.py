@@ -1,0 +1,285 @@
+"""The dual-graph policy: encoder + Y/A/X heads + value + completion-time predictor, over env observations."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from dualgraph.nn.encoder import DualGraphEncoder, Encoded, GraphBatch
+from dualgraph.nn.heads import (
+    AssignHead,
+    SplitHead,
+    TopologyHead,
+    bernoulli_logp_entropy,
+    categorical_logp_entropy,
+    dirichlet_logp_entropy,
+    dirichlet_params,
+    sample_categorical,
+    sample_dirichlet,
+    upper_pairs,
+)
+from dualgraph.nn.layers import mlp
+from dualgraph.nn.predictor import CompletionPredictor
+
+TOPOLOGY_MODES = ("learn", "all")
+SPLIT_MODES = ("learn", "mean", "none")
+N_PAIR = 3
+POS_SCALE, VEL_SCALE, TIME_SCALE = 100.0, 14.0, 58.0  # the env's observation scales (dualgraph.env_obs)
+
+
+@dataclass
+class PolicyConfig:
+    """Plain-data configuration of :class:`DualGraphPolicy` (saved in checkpoints)."""
+
+    d_task: int = 14
+    d_uav: int = 13
+    d_edge: int = 2
+    hidden: int = 64
+    rounds: int = 5
+    layers: int = 2
+    heads: int = 4
+    encoder: str = "attention"
+    topology: str = "learn"
+    split: str = "learn"
+    concentration: float = 20.0
+
+
+def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> GraphBatch:
+    """Env observation(s) (single or batched numpy dict) → :class:`GraphBatch`.
+
+    Pair features (task m, UAV i): distance from the UAV's (post-job) position to the task centre, the
+    flight-time estimate ``d / v_max`` and that plus the UAV's time until free for sensing (time units of
+    the env, :data:`TIME_SCALE` s).
+    """
+    t = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32, device=device) for k, v in obs.items()}
+    if t["task_features"].dim() == 2:
+        t = {k: v[None] for k, v in t.items()}
+    tf, uf = t["task_features"], t["uav_features"]
+    diff = tf[:, :, None, :2] - uf[:, None, :, :2]  # [B, M, N, 2]
+    dist = diff.norm(dim=-1)  # in POS_SCALE units
+    v = (uf[..., 9] * VEL_SCALE).clamp_min(1e-3)  # [B, N] m/s
+    fly = dist * POS_SCALE / v[:, None, :] / TIME_SCALE
+    pair = torch.stack([dist, fly, fly + uf[:, None, :, 11]], -1)  # [B, M, N, 3]
+    return GraphBatch(
+        task_x=tf,
+        task_mask=t["task_mask"] > 0.5,
+        pending=(t["pending"] > 0.5) & (t["task_mask"] > 0.5),
+        task_adj=t["task_adj"] > 0.5,
+        uav_x=uf,
+        uav_mask=t["uav_mask"] > 0.5,
+        cand_adj=t["candidate_adj"] > 0.5,
+        edge_x=t["edge_features"],
+        pair_x=pair,
+        queue=uf[..., 11:13],
+        started_uav=t["started_uav"],
+    )
+
+
+@dataclass
+class Actions:
+    """A batch of decisions. Shapes: assign ``[B, M]`` long, adj ``[B, N, N]`` bool, split ``[B, M, N]``."""
+
+    assign: Tensor
+    adj: Tensor
+    split: Tensor
+
+    def to_env(self) -> list[dict[str, np.ndarray]]:
+        """One env action dict per batch element (topology as bits over ``np.triu_indices(N, 1)``)."""
+        n = self.adj.shape[-1]
+        iu, ju = np.triu_indices(n, 1)
+        a, adj, x = self.assign.cpu().numpy(), self.adj.cpu().numpy(), self.split.detach().cpu().numpy()
+        return [
+            {
+                "assign": a[b].astype(np.int64),
+                "topology": adj[b][iu, ju].astype(np.int8),
+                "split": x[b].astype(np.float32),
+            }
+            for b in range(len(a))
+        ]
+
+    @staticmethod
+    def from_env(actions: dict[str, np.ndarray] | list[dict[str, np.ndarray]], device="cpu") -> Actions:
+        """Inverse of :meth:`to_env` for a batched dict (``assign [B, M]``, ``topology [B, P]``) or a list."""
+        if isinstance(actions, list):
+            actions = {k: np.stack([a[k] for a in actions]) for k in actions[0]}
+        assign = torch.as_tensor(np.asarray(actions["assign"]), dtype=torch.long, device=device)
+        bits = torch.as_tensor(np.asarray(actions["topology"]), dtype=torch.bool, device=device)
+        split = torch.as_tensor(np.asarray(actions["split"]), dtype=torch.float32, device=device)
+        n = split.shape[-1]
+        iu, ju = np.triu_indices(n, 1)
+        adj = torch.zeros(bits.shape[0], n, n, dtype=torch.bool, device=device)
+        adj[:, iu, ju] = bits
+        adj = adj | adj.transpose(1, 2)
+        return Actions(assign, adj, split)
+
+    def index(self, idx) -> Actions:
+        return Actions(self.assign[idx], self.adj[idx], self.split[idx])
+
+
+class DualGraphPolicy(nn.Module):
+    """Encoder (:class:`DualGraphEncoder`), heads Y / A / X (:mod:`dualgraph.nn.heads`), value ``V(G)`` and
+    the completion-time predictor. Works for any N and M (no size in the weights) and is permutation
+    equivariant in UAVs and tasks.
+
+    ``topology="all"`` keeps every candidate link (stage 2, assignment RL); ``split="mean"`` / ``"none"``
+    fix X to the uniform / local split (the Mean Split / No Split benchmarks). Fixed parts add nothing to
+    the log-prob or entropy.
+    """
+
+    def __init__(self, config: PolicyConfig | None = None, **overrides: Any):
+        super().__init__()
+        cfg = config or PolicyConfig()
+        if overrides:
+            cfg = PolicyConfig(**{**asdict(cfg), **overrides})
+        if cfg.topology not in TOPOLOGY_MODES:
+            raise ValueError(f"topology: must be one of {TOPOLOGY_MODES}, got {cfg.topology!r}")
+        if cfg.split not in SPLIT_MODES:
+            raise ValueError(f"split: must be one of {SPLIT_MODES}, got {cfg.split!r}")
+        self.config = cfg
+        d = cfg.hidden
+        self.encoder = DualGraphEncoder(
+            cfg.d_task, cfg.d_uav, cfg.d_edge, d, cfg.rounds, cfg.layers, cfg.heads, cfg.encoder
+        )
+        self.assign_head = AssignHead(d, N_PAIR)
+        self.topology_head = TopologyHead(d, cfg.d_edge)
+        self.split_head = SplitHead(d, cfg.d_edge, cfg.concentration)
+        self.value_head = mlp(d, d, 1)
+        self.predictor = CompletionPredictor(d)
+        nn.init.orthogonal_(self.value_head[-1].weight, 1.0)
+
+    # ------------------------------------------------------------------ pieces
+    def encode(self, g: GraphBatch) -> Encoded:
+        return self.encoder(g)
+
+    def value(self, enc: Encoded) -> Tensor:
+        return self.value_head(enc.z_graph).squeeze(-1)
+
+    @staticmethod
+    def fixed_assign(g: GraphBatch) -> Tensor:
+        """Assignment of started tasks from the observation (``started_uav`` one-hot → argmax; 0 if none)."""
+        return g.started_uav.argmax(-1)
+
+    def _split_fixed(self, support: Tensor, assign: Tensor) -> Tensor:
+        if self.config.split == "none":
+            return nn.functional.one_hot(assign, support.shape[-1]).float()
+        return support.float() / support.float().sum(-1, keepdim=True).clamp_min(1)
+
+    def sample(
+        self, g: GraphBatch, enc: Encoded, greedy: bool = False, gen: torch.Generator | None = None
+    ) -> Actions:
+        """Draw (Y, A, X) in the order of eq. eqJointPolicyFactor (greedy: argmax, p > 1/2, the mean)."""
+        logits_y = self.assign_head(enc, g)
+        assign = logits_y.argmax(-1) if greedy else sample_categorical(logits_y, gen)
+        assign = torch.where(g.pending, assign, self.fixed_assign(g))
+        cand = g.cand_adj & g.uav_mask[:, :, None] & g.uav_mask[:, None, :]
+        if self.config.topology == "all":
+            adj = cand
+        else:
+            p = torch.sigmoid(self.topology_head(enc, g))
+            u = torch.rand(p.shape, generator=gen, device=p.device)
+            bits = (p > 0.5) if greedy else (u < p)
+            bits = bits & upper_pairs(cand)
+            adj = bits | bits.transpose(1, 2)
+        logits_x, support = self.split_head(enc, g, assign, adj)
+        if self.config.split == "learn":
+            alpha = dirichlet_params(logits_x, support, self.split_head.log_conc)
+            if greedy:
+                a = alpha * support
+                split = a / a.sum(-1, keepdim=True)
+            else:
+                split = sample_dirichlet(alpha, support, gen)
+        else:
+            split = self._split_fixed(support, assign)
+        return Actions(assign, adj, split * g.task_mask[..., None])
+
+    def log_prob_entropy(self, g: GraphBatch, enc: Encoded, act: Actions) -> tuple[Tensor, Tensor]:
+        """Joint log-prob and entropy of ``act`` (sums of the learned parts, eq. eqJointPolicyFactor)."""
+        logits_y = self.assign_head(enc, g)
+        lp, ent = categorical_logp_entropy(logits_y, act.assign, g.pending.float())
+        cand = g.cand_adj & g.uav_mask[:, :, None] & g.uav_mask[:, None, :]
+        if self.config.topology == "learn":
+            lpa, enta = bernoulli_logp_entropy(self.topology_head(enc, g), act.adj, upper_pairs(cand).float())
+            lp, ent = lp + lpa, ent + enta
+        if self.config.split == "learn":
+            adj = act.adj & cand
+            logits_x, support = self.split_head(enc, g, act.assign, adj)
+            alpha = dirichlet_params(logits_x, support, self.split_head.log_conc)
+            lpx, entx = dirichlet_logp_entropy(alpha, act.split, support, g.pending)
+            lp, ent = lp + lpx, ent + entx
+        return lp, ent
+
+    def predict(self, g: GraphBatch, enc: Encoded, act: Actions) -> tuple[Tensor, Tensor]:
+        """Predicted ``(T_total [B], F_m [B, M])`` in seconds for a candidate decision."""
+        return self.predictor(enc, g, act.assign, act.adj, act.split)
+
+    # ------------------------------------------------------------------ public API
+    @torch.no_grad()
+    def act(
+        self,
+        obs: dict[str, Any],
+        mode: str = "sample",
+        k: int = 4,
+        generator: torch.Generator | None = None,
+    ) -> tuple[Actions, dict[str, Tensor]]:
+        """Decide for a (batched) observation.
+
+        Args:
+            obs: env observation dict (single or batched).
+            mode: ``"sample"`` or ``"greedy"``.
+            k: best-of-K (eq. eqPredictionSelection): K candidates per observation, the one with the smallest
+                predicted ``T_total`` is kept; ``k = 1`` disables it. In ``"sample"`` mode the candidates are
+                K samples; in ``"greedy"`` mode the greedy decision (argmax Y, p > 1/2, mean X) and K - 1
+                samples.
+            generator: the source of randomness.
+
+        Returns:
+            ``(actions, info)`` with ``info["log_prob"]``, ``info["value"]``, ``info["t_pred"]``.
+        """
+        if mode not in ("sample", "greedy"):
+            raise ValueError(f"mode: must be 'sample' or 'greedy', got {mode!r}")
+        g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs)
+        enc = self.encode(g)
+        greedy = mode == "greedy"
+        if k <= 1:
+            act = self.sample(g, enc, greedy=greedy, gen=generator)
+            t_pred, _ = self.predict(g, enc, act)
+        else:
+            b = g.task_x.shape[0]
+            rep = torch.arange(b, device=g.task_x.device).repeat_interleave(k)
+            gk, enck = g.index(rep), Encoded(enc.z_uav[rep], enc.z_task[rep], enc.z_graph[rep])
+            cands = self.sample(gk, enck, gen=generator)
+            if greedy:  # candidate 0 of each observation is the greedy decision
+                first = torch.arange(b, device=rep.device) * k
+                top = self.sample(g, enc, greedy=True, gen=generator)
+                cands.assign[first], cands.adj[first], cands.split[first] = top.assign, top.adj, top.split
+            t_all, _ = self.predict(gk, enck, cands)
+            best = t_all.view(b, k).argmin(-1) + torch.arange(b, device=rep.device) * k
+            act, t_pred = cands.index(best), t_all[best]
+        lp, _ = self.log_prob_entropy(g, enc, act)
+        return act, {"log_prob": lp, "value": self.value(enc), "t_pred": t_pred}
+
+    def evaluate_actions(
+        self, obs: dict[str, Any] | GraphBatch, actions: Actions
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """``(log_prob [B], entropy [B], value [B])`` of given actions (for the PPO update)."""
+        g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs)
+        enc = self.encode(g)
+        lp, ent = self.log_prob_entropy(g, enc, actions)
+        return lp, ent, self.value(enc)
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint_dict(self) -> dict[str, Any]:
+        return {"policy_config": asdict(self.config), "model": self.state_dict()}
+
+    @classmethod
+    def from_checkpoint(cls, path: str, map_location: str = "cpu") -> DualGraphPolicy:
+        """Load a policy saved by the trainer (``torch.load(weights_only=True)``-safe plain data)."""
+        ck = torch.load(path, map_location=map_location, weights_only=True)
+        pol = cls(PolicyConfig(**ck["policy_config"]))
+        pol.load_state_dict(ck["model"])
+        pol.eval()
+        return pol
