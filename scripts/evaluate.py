@@ -28,7 +28,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", required=True)
     ap.add_argument("--seeds-per-cell", type=int, default=10)
-    ap.add_argument("--modes", nargs="+", default=["greedy:4", "greedy:1", "sample:4"], help="MODE:K")
+    ap.add_argument(
+        "--modes",
+        nargs="+",
+        default=["greedy:1:predictor", "greedy:4:predictor", "greedy:8:simulator"],
+        help="MODE:K:SELECTOR with MODE greedy|sample, SELECTOR predictor|simulator",
+    )
     ap.add_argument("--baselines", nargs="+", default=["greedy", "heft"])
     ap.add_argument("--no-oracle", action="store_true")
     ap.add_argument("--no-reconfigure", action="store_true")
@@ -37,8 +42,10 @@ def main() -> None:
     torch.set_num_threads(1)
     methods = {}
     for spec in args.modes:
-        mode, k = spec.split(":")
-        methods[f"policy[{mode},K={k}]"] = PolicyMethod.from_checkpoint(args.checkpoint, mode=mode, k=int(k))
+        mode, k, sel = spec.split(":")
+        methods[f"policy[{mode},K={k},{sel[:4]}]"] = PolicyMethod.from_checkpoint(
+            args.checkpoint, mode=mode, k=int(k), selector=sel
+        )
     for name in args.baselines:
         methods[name] = make_method(name)
     if not args.no_oracle:
@@ -64,11 +71,11 @@ def main() -> None:
         by_key[r.method][(r.seed, r.n_tasks, r.complexity)] = r
     ref = by_key["greedy"] if "greedy" in by_key else None
     orc = by_key.get("oracle")
-    print(f"{'method':<20}{'makespan (s)':>18}{'completed':>16}{'Δ vs greedy':>22}{'gap to oracle':>15}")
+    print(f"{'method':<26}{'makespan (s)':>18}{'completed':>16}{'Δ vs greedy':>22}{'gap to oracle':>15}")
     for row in aggregate(recs, by=("method",)):
         name = row["method"]
         line = (
-            f"{name:<20}{row['makespan_mean']:>10.3f} ± {row['makespan_ci']:<5.2f}"
+            f"{name:<26}{row['makespan_mean']:>10.3f} ± {row['makespan_ci']:<5.2f}"
             f"{row['n_success_mean']:>9.3f} ± {row['n_success_ci']:<4.2f}"
         )
         keys = list(by_key[name])

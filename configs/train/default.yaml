@@ -4,5 +4,5 @@ pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3
 assign_updates: 200
-joint_updates: 500
+joint_updates: 700
 checkpoint_every: 20

@@ -26,7 +26,6 @@ Pinned rules (all deterministic except the ``random`` ones, which take an explic
 
 from __future__ import annotations
 
-import copy
 import heapq
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -247,27 +246,14 @@ class DecisionRule:
 
 # ------------------------------------------------------------------------------------------- timeline state
 def fork_timeline(tl: Timeline) -> Timeline:
-    """An independent copy of a timeline's state: :meth:`Timeline.fork` where the engine has it, else a copy
-    with every list attribute copied two levels deep (the scenario is shared)."""
-    if hasattr(tl, "fork"):
-        return tl.fork()
-    new = copy.copy(tl)
-    for k, v in vars(tl).items():
-        if isinstance(v, list):
-            setattr(new, k, [list(x) if isinstance(x, list) else x for x in v])
-    return new
+    """An independent copy of a timeline's state (:meth:`Timeline.fork`)."""
+    return tl.fork()
 
 
 def hold_back(tl: Timeline, tasks: set[int]) -> None:
-    """Exclude unstarted ``tasks`` from a (forked) timeline's run: they never start, so neither do their
-    successors. Touches the engine's ``unstarted`` list and its private predecessor counters (a held-back
-    task must not become ready when its predecessors finish); tested against a run on the sub-scenario."""
-    if not tasks:
-        return
-    tl.unstarted = [m for m in tl.unstarted if m not in tasks]
-    for m in tasks:
-        tl._preds_left[m] += 1
-    tl._dirty = True
+    """Exclude unstarted ``tasks`` from a (forked) timeline's run (:meth:`Timeline.exclude`); tested against
+    a run on the sub-scenario."""
+    tl.exclude(tasks)
 
 
 def pending_order(

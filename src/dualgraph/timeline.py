@@ -430,6 +430,16 @@ class Timeline:
         new.blocks = [list(b) for b in self.blocks]
         return new
 
+    def exclude(self, tasks: set[int]) -> None:
+        """Leave unstarted ``tasks`` out of the rest of the run: they never start, so their successors never
+        become ready (what-if runs of a partial decision, e.g. list-scheduling baselines)."""
+        if not tasks:
+            return
+        self.unstarted = [m for m in self.unstarted if m not in tasks]
+        for m in tasks:
+            self._preds_left[m] += 1  # a held-back task never becomes ready
+        self._dirty = True
+
     # ------------------------------------------------------------------ state queries
     def is_done_by(self, m: int, t: float) -> bool:
         """Whether task m has finished by time t (its finish is known and ``<= t``)."""

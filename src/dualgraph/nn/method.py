@@ -8,7 +8,7 @@ import torch
 from dualgraph.baselines import Method
 from dualgraph.decision import Decision
 from dualgraph.env_obs import build_observation, obs_static
-from dualgraph.nn.policy import Actions, DualGraphPolicy
+from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch
 from dualgraph.scenario import Scenario
 from dualgraph.timeline import Timeline
 
@@ -45,12 +45,32 @@ def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | N
 
 
 class PolicyMethod(Method):
-    """Decide with a :class:`DualGraphPolicy` (``mode`` greedy/sample, best-of-``k`` by the predictor)."""
+    """Decide with a :class:`DualGraphPolicy`.
+
+    Args:
+        policy: the trained policy.
+        mode: ``"greedy"`` or ``"sample"`` (see :meth:`DualGraphPolicy.act`).
+        k: number of candidate decisions (best-of-K).
+        selector: ``"predictor"`` (the paper, eq. eqPredictionSelection: smallest predicted ``T_total``) or
+            ``"simulator"`` (beyond the paper: each candidate is allocated and simulated to the end from the
+            current state, held fixed; the best ``omega1 N_succ - omega2 T_total`` wins, ties to the first).
+        seed: seed of the sampling generator (re-seeded per episode by :meth:`reset`).
+    """
 
     def __init__(
-        self, policy: DualGraphPolicy, mode: str = "greedy", k: int = 4, seed: int = 0, name: str = "policy"
+        self,
+        policy: DualGraphPolicy,
+        mode: str = "greedy",
+        k: int = 1,
+        selector: str = "predictor",
+        seed: int = 0,
+        name: str = "policy",
+        omega: tuple[float, float] = (1.0, 0.05),
     ):
-        self.policy, self.mode, self.k, self.name = policy.eval(), mode, k, name
+        if selector not in ("predictor", "simulator"):
+            raise ValueError(f"selector: must be 'predictor' or 'simulator', got {selector!r}")
+        self.policy, self.mode, self.k, self.selector, self.name = policy.eval(), mode, k, selector, name
+        self.omega = omega
         self.gen = torch.Generator().manual_seed(seed)
 
     @classmethod
@@ -62,10 +82,32 @@ class PolicyMethod(Method):
             self.gen.manual_seed(int(seed))
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
-        tl = timeline
-        if tl is None:
-            tl = Timeline(scenario)
+        tl = timeline if timeline is not None else Timeline(scenario)
         st = obs_static(scenario, scenario.n_tasks, max(scenario.n_uavs, 2))
         obs = build_observation(st, tl)
-        act, _ = self.policy.act(obs, mode=self.mode, k=self.k, generator=self.gen)
-        return actions_to_decision(act, scenario, timeline)
+        if self.selector == "predictor" or self.k <= 1:
+            act, _ = self.policy.act(obs, mode=self.mode, k=self.k, generator=self.gen)
+            return actions_to_decision(act, scenario, timeline)
+        from dualgraph.allocation import allocate
+        from dualgraph.baselines import objective
+
+        g = obs_to_batch(obs)
+        with torch.no_grad():
+            cands, _, _ = self.policy.candidates(g, self.policy.encode(g), self.mode, self.k, self.gen)
+        best, best_key = None, None
+        pending = set(tl.unstarted)
+        for q in range(self.k):
+            dec = actions_to_decision(cands.index(slice(q, q + 1)), scenario, timeline)
+            loads = Decision(
+                dec.assign,
+                dec.topology,
+                tuple(row if m in pending else ((dec.assign[m], 1.0),) for m, row in enumerate(dec.split)),
+            )
+            twin = tl.fork()
+            twin.apply(dec.assign, dec.split, allocate(scenario, loads).rates)
+            twin.run()
+            out = twin.outcome()
+            key = (objective(out, *self.omega), -out.makespan)
+            if best_key is None or key > best_key:
+                best, best_key = dec, key
+        return best

@@ -239,28 +239,36 @@ class DualGraphPolicy(nn.Module):
         Returns:
             ``(actions, info)`` with ``info["log_prob"]``, ``info["value"]``, ``info["t_pred"]``.
         """
-        if mode not in ("sample", "greedy"):
-            raise ValueError(f"mode: must be 'sample' or 'greedy', got {mode!r}")
         g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs)
         enc = self.encode(g)
-        greedy = mode == "greedy"
-        if k <= 1:
-            act = self.sample(g, enc, greedy=greedy, gen=generator)
-            t_pred, _ = self.predict(g, enc, act)
-        else:
-            b = g.task_x.shape[0]
-            rep = torch.arange(b, device=g.task_x.device).repeat_interleave(k)
-            gk, enck = g.index(rep), Encoded(enc.z_uav[rep], enc.z_task[rep], enc.z_graph[rep])
-            cands = self.sample(gk, enck, gen=generator)
-            if greedy:  # candidate 0 of each observation is the greedy decision
-                first = torch.arange(b, device=rep.device) * k
-                top = self.sample(g, enc, greedy=True, gen=generator)
-                cands.assign[first], cands.adj[first], cands.split[first] = top.assign, top.adj, top.split
-            t_all, _ = self.predict(gk, enck, cands)
-            best = t_all.view(b, k).argmin(-1) + torch.arange(b, device=rep.device) * k
-            act, t_pred = cands.index(best), t_all[best]
+        b = g.task_x.shape[0]
+        k = max(1, int(k))
+        cands, gk, enck = self.candidates(g, enc, mode, k, generator)
+        t_all, _ = self.predict(gk, enck, cands)
+        best = t_all.view(b, k).argmin(-1) + torch.arange(b, device=t_all.device) * k
+        act, t_pred = cands.index(best), t_all[best]
         lp, _ = self.log_prob_entropy(g, enc, act)
         return act, {"log_prob": lp, "value": self.value(enc), "t_pred": t_pred}
+
+    @torch.no_grad()
+    def candidates(
+        self, g: GraphBatch, enc: Encoded, mode: str, k: int, generator: torch.Generator | None = None
+    ) -> tuple[Actions, GraphBatch, Encoded]:
+        """``k`` candidate decisions per observation, grouped by observation (``[B * k]``): samples, and in
+        ``"greedy"`` mode the greedy decision first. Returns the candidates and the repeated inputs."""
+        if mode not in ("sample", "greedy"):
+            raise ValueError(f"mode: must be 'sample' or 'greedy', got {mode!r}")
+        b = g.task_x.shape[0]
+        if k == 1:
+            return self.sample(g, enc, greedy=mode == "greedy", gen=generator), g, enc
+        rep = torch.arange(b, device=g.task_x.device).repeat_interleave(k)
+        gk, enck = g.index(rep), Encoded(enc.z_uav[rep], enc.z_task[rep], enc.z_graph[rep])
+        cands = self.sample(gk, enck, gen=generator)
+        if mode == "greedy":  # candidate 0 of each observation is the greedy decision
+            first = torch.arange(b, device=rep.device) * k
+            top = self.sample(g, enc, greedy=True, gen=generator)
+            cands.assign[first], cands.adj[first], cands.split[first] = top.assign, top.adj, top.split
+        return cands, gk, enck
 
     def evaluate_actions(
         self, obs: dict[str, Any] | GraphBatch, actions: Actions

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+from dualgraph.evaluation import TRAIN_SEED_LIMIT
 from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig
 from dualgraph.nn.predictor import prediction_loss
 from dualgraph.rl.checkpoint import load_checkpoint, restore, save_checkpoint
@@ -86,7 +87,8 @@ class Trainer:
         self.ppo = PPO(self.policy, self.envs, ppo_cfg, self.gen)
         if opt_state is not None:
             self.ppo.optimizer.load_state_dict(opt_state)
-        self.ppo.reset(seed=int(self.np_rng.integers(2**31)))
+        # training scenarios come from env seeds in [0, TRAIN_SEED_LIMIT); test seeds start above it
+        self.ppo.reset(seed=int(self.np_rng.integers(TRAIN_SEED_LIMIT - ppo_cfg.n_envs)))
         self.history: dict[str, list] = {s: [] for s in STAGES}
 
     @property
