@@ -4,5 +4,6 @@ pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3
 assign_updates: 200
-joint_updates: 700
-checkpoint_every: 20
+joint_updates: 600
+checkpoint_every: 30
+validate_seeds: 4     # model selection in stage 3: greedy policy on 4 x 6 validation episodes per checkpoint

@@ -54,6 +54,13 @@ def eval_seeds(n: int = 100, start: int = 0) -> tuple[int, ...]:
 
 
 TEST_SEEDS = eval_seeds(100)
+VALIDATION_SEED_BASE = 9_000_000  # model selection during training; never used for reported results
+
+
+def validation_seeds(n: int = 20) -> tuple[int, ...]:
+    """``n`` validation seeds ``9_000_000 + k``: disjoint from the test seeds; their scenarios are built by
+    :func:`scenario_for_seed`, not drawn from a training env's stream."""
+    return tuple(VALIDATION_SEED_BASE + k for k in range(n))
 
 
 @dataclass(frozen=True)

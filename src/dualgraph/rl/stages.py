@@ -38,6 +38,10 @@ class TrainConfig:
     final_topology: str = "learn"  # stage-3 topology head: "learn" | "all"
     final_split: str = "learn"  # stage-3 split head: "learn" | "mean" | "none"
     checkpoint_every: int = 20
+    validate_seeds: int = 0  # > 0: after each checkpoint of stage 3, score the greedy policy on this many
+    #   validation scenarios per (n_tasks, complexity) cell and keep the best weights (model selection)
+    validate_n_tasks: tuple[int, ...] = (2, 4, 6)
+    validate_complexity: tuple[float, ...] = (0.3, 0.7)
     out_dir: str = "."
     env: dict[str, Any] = field(default_factory=dict)
 
@@ -165,6 +169,26 @@ class Trainer:
         bar.close()
         return losses
 
+    def validate(self) -> float:
+        """Mean ``omega1 N_succ - omega2 T_total - omega3 P_conn`` (the episode reward) of the greedy policy
+        (K = 1) on the validation seeds (:func:`dualgraph.evaluation.validation_seeds`)."""
+        from dualgraph.evaluation import evaluate, validation_seeds
+        from dualgraph.nn.method import PolicyMethod
+
+        env = self.tc.env
+        recs = evaluate(
+            {"policy": PolicyMethod(self.policy, mode="greedy", k=1)},
+            seeds=validation_seeds(self.tc.validate_seeds),
+            n_uavs=int(env.get("n_uavs", 5)),
+            n_tasks=list(self.tc.validate_n_tasks),
+            complexity=list(self.tc.validate_complexity),
+            reconfigure=bool(env.get("reconfigure", True)),
+            omega=tuple(
+                float(env.get(k, d)) for k, d in (("omega1", 1.0), ("omega2", 0.05), ("omega3", 2.0))
+            ),
+        )
+        return float(np.mean([r.reward for r in recs]))
+
     def rl(self, stage: str, updates: int, topology: str, split: str) -> list[dict]:
         """Stages 2 and 3: PPO updates with the given head modes, checkpointing every few updates (a resumed
         stage continues with the updates it has left)."""
@@ -173,13 +197,23 @@ class Trainer:
         bar.update(self.updates_done.get(stage, 0))
         hist: list[dict] = []
         left = updates - self.updates_done.get(stage, 0)
+        select = stage == "joint_rl" and self.tc.validate_seeds > 0
+        best = (-np.inf, None)
         while left > 0:
             chunk = min(left, self.tc.checkpoint_every)
             hist += self.ppo.train(chunk, log=self._log_prefixed(stage), step0=self.step, bar=bar)
             self.step = hist[-1]["step"]
             left -= chunk
             self.updates_done[stage] = updates - left
+            if select:
+                score = self.validate()
+                self.log(f"{stage}/charts/validation_reward", score, self.step)
+                if score > best[0]:
+                    best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
             self.save(stage)
+        if select and best[1] is not None:
+            self.policy.load_state_dict(best[1])
+            self.log(f"{stage}/charts/selected_validation_reward", best[0], self.step)
         bar.close()
         return hist
 
