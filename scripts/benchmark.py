@@ -1,0 +1,213 @@
+"""Run the paper's experiments (Sec. IV-A) as Hydra jobs: one job = one (experiment variant, training seed).
+
+    python scripts/benchmark.py -m experiment=reward_convergence hydra/launcher=joblib   # the whole sweep
+    python scripts/benchmark.py -m experiment=completion variant=greedy,proposed seed=0  # part of it
+    python scripts/benchmark.py experiment=completion variant=proposed seed=1 force=true # one job, again
+    python scripts/benchmark.py aggregate=true experiment=completion                     # merge the jobs
+
+A job trains its policy if it needs one that is not in ``outputs/models/`` yet (else loads it), evaluates
+on the fixed test seeds and writes ``results/<experiment>/<variant>-s<seed>/`` (CSV + ``metadata.json``). A
+finished job is skipped unless ``force=true``. Experiments: ``configs/experiment/*.yaml``; the logic lives
+in :mod:`dualgraph.experiments` and this file is the Hydra glue.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate, to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+
+def quiet_schema_warning() -> None:
+    """configs/hydra/launcher/*.yaml override the launcher plugins' configs of the same name on purpose; Hydra
+    warns about it when composing (in the launching process and, once, in each worker)."""
+    warnings.filterwarnings("ignore", message="(?s).*validated against ConfigStore schema with the same name")
+
+
+quiet_schema_warning()
+
+
+def plain(node) -> dict:
+    return OmegaConf.to_container(node, resolve=True)
+
+
+def variant_config(cfg: DictConfig, overrides: dict) -> DictConfig:
+    """The job config with the variant's overrides and, under ``train=default``, ``bench.train``."""
+    vcfg = OmegaConf.merge(cfg, overrides)
+    if HydraConfig.get().runtime.choices.get("train") == "default":
+        vcfg.train = OmegaConf.merge(vcfg.train, cfg.bench.train)
+    return vcfg
+
+
+def load_policy(vcfg: DictConfig, seed: int, models_dir: Path):
+    """Train or load the variant's policy from the model store; returns ``(policy, info)``."""
+    from dualgraph.experiments import model_key, train_or_load
+
+    env = plain(vcfg.env)
+    spec = {
+        "train": {k: v for k, v in plain(vcfg.train).items() if k not in ("_target_", "out_dir")},
+        "model": {k: v for k, v in plain(vcfg.model).items() if k != "_target_"},
+        "algo": {k: v for k, v in plain(vcfg.algo).items() if k != "_target_"},
+        "env": env,
+        "split": vcfg.split,
+        "topology": vcfg.topology,
+        "seed": int(seed),
+    }
+    key = model_key(spec)
+    train_cfg = instantiate(vcfg.train, seed=int(seed), out_dir=str(models_dir / key), env=env)
+    train_cfg.final_split, train_cfg.final_topology = vcfg.split, vcfg.topology
+    policy, info = train_or_load(
+        models_dir / key, train_cfg, instantiate(vcfg.model), instantiate(vcfg.algo), spec, vcfg.progress
+    )
+    return policy, {**info, "model_key": key}
+
+
+def run_task_graphs(cfg: DictConfig, out: Path) -> dict:
+    from dualgraph.evaluation import write_csv
+    from dualgraph.experiments import task_graph_examples, task_graph_stats, write_json
+
+    tg = cfg.bench.task_graphs
+    write_json(out / "task_graphs.json", task_graph_examples(list(tg.complexity), tg.n_tasks, cfg.seed))
+    stats = task_graph_stats(list(tg.stats_complexity), list(tg.stats_n_tasks), tg.n_draws, cfg.seed)
+    write_csv(stats, str(out / "task_graph_stats.csv"))
+    return {}
+
+
+def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dict:
+    """Train/load, evaluate on every grid, optionally measure the predictor; returns timing info."""
+    from dualgraph.baselines import make_method
+    from dualgraph.evaluation import eval_seeds, evaluate, write_csv
+    from dualgraph.experiments import prediction_rows
+
+    b = cfg.bench
+    vcfg = variant_config(cfg, dict(variant.overrides))
+    reconfigure = cfg.env.reconfigure if b.reconfigure is None else b.reconfigure
+    if variant.reconfigure is not None:
+        reconfigure = variant.reconfigure
+    info: dict = {"reconfigure": bool(reconfigure)}
+    methods, policy = {}, None
+    if variant.learned:
+        from dualgraph.nn.method import PolicyMethod
+
+        t0 = time.perf_counter()
+        policy, tinfo = load_policy(vcfg, cfg.seed, models_dir)
+        info.update(tinfo, load_seconds=time.perf_counter() - t0)
+        curve = Path(tinfo["model_dir"]) / "curve.csv"
+        if curve.exists():
+            (out / "curve.csv").write_bytes(curve.read_bytes())
+        methods[variant.label] = PolicyMethod(
+            policy, mode=b.mode, k=b.k, selector=b.selector, seed=cfg.seed, name=variant.label
+        )
+    for name in variant.methods:
+        methods[variant.label_of(name)] = make_method(name)
+    seeds = variant.test_seeds(eval_seeds(b.n_eval_seeds), cfg.seed)
+    info["eval_seeds"] = seeds
+    records, preds = [], []
+    t0 = time.perf_counter()
+    for grid in b.grids:
+        n_tasks = [m for m in grid.n_tasks if variant.max_tasks is None or m <= variant.max_tasks]
+        if not n_tasks:
+            continue
+        records += evaluate(
+            methods,
+            seeds=seeds,
+            n_uavs=list(grid.n_uavs),
+            n_tasks=n_tasks,
+            complexity=list(grid.complexity),
+            reconfigure=bool(reconfigure),
+            allocator=cfg.env.allocator,
+            omega=(cfg.env.omega1, cfg.env.omega2, cfg.env.omega3),
+        )
+    info["eval_seconds"] = time.perf_counter() - t0
+    write_csv(records, str(out / "episodes.csv"))
+    if b.prediction and policy is not None:
+        t0 = time.perf_counter()
+        for grid in b.grids:
+            preds += prediction_rows(
+                policy, variant.label, seeds, list(grid.n_uavs), list(grid.n_tasks), list(grid.complexity),
+                reconfigure=bool(reconfigure), mode=b.mode, k=b.k, torch_seed=cfg.seed,
+                allocator=cfg.env.allocator,
+            )  # fmt: skip
+        write_csv(preds, str(out / "prediction.csv"))
+        info["prediction_seconds"] = time.perf_counter() - t0
+    info["n_episodes"] = len(records)
+    return info
+
+
+@hydra.main(version_base="1.3", config_path="../configs", config_name="config")
+def main(cfg: DictConfig) -> None:
+    from dualgraph.experiments import (
+        Variant,
+        clear_job,
+        is_finished,
+        job_name,
+        merge_experiment,
+        write_metadata,
+    )
+
+    quiet_schema_warning()
+    if "bench" not in cfg or OmegaConf.is_missing(cfg.bench, "name"):
+        names = sorted(p.stem for p in (Path(__file__).parents[1] / "configs" / "experiment").glob("*.yaml"))
+        raise SystemExit(f"choose an experiment: experiment=<{'|'.join(n for n in names if n != 'base')}>")
+    results = Path(to_absolute_path(cfg.results_dir))
+    exp_dir = results / cfg.bench.name
+    if cfg.aggregate:
+        for name, path in merge_experiment(exp_dir).items():
+            print(f"wrote {name}: {path}")
+        return
+    if cfg.variant not in cfg.variants:
+        raise SystemExit(f"variant={cfg.variant}: not in experiment {cfg.bench.name} ({list(cfg.variants)})")
+    variant = Variant.from_dict(cfg.variant, plain(cfg.variants[cfg.variant]))
+    job = job_name(variant.name, cfg.seed)
+    if not variant.runs_for(cfg.seed):
+        print(
+            f"{cfg.bench.name}/{job}: not run (variant {variant.name} runs for seeds {list(variant.seeds)})"
+        )
+        return
+    out = exp_dir / job
+    if is_finished(out) and not cfg.force:
+        print(f"{cfg.bench.name}/{job}: finished, skipped (force=true re-runs it)")
+        return
+    if variant.learned:
+        import torch
+
+        torch.set_num_threads(cfg.torch_threads)
+    t0 = time.perf_counter()
+    clear_job(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.bench.kind == "task_graphs":
+        info = run_task_graphs(cfg, out)
+    elif variant.learned or variant.methods:
+        info = run_evaluation(cfg, variant, out, Path(to_absolute_path(cfg.models_dir)))
+    else:
+        raise SystemExit(f"variants.{variant.name}: needs learned: true or a list of methods")
+    hc = HydraConfig.get()
+    write_metadata(
+        out,
+        experiment=cfg.bench.name,
+        job=job,
+        variant=variant.name,
+        label=variant.label,
+        tags=list(variant.tags),
+        seed=int(cfg.seed),
+        wall_seconds=time.perf_counter() - t0,
+        **info,
+        config=plain(cfg),
+        variant_config=plain(variant_config(cfg, dict(variant.overrides))),
+        overrides=list(hc.overrides.task),
+        choices=dict(hc.runtime.choices),
+        argv=sys.argv,
+        cwd=os.getcwd(),
+    )
+    print(f"{cfg.bench.name}/{job}: done in {time.perf_counter() - t0:.1f} s -> {out}")
+
+
+if __name__ == "__main__":
+    main()

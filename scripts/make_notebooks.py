@@ -1,0 +1,150 @@
+"""Write ``notebooks/<group>.ipynb``, one notebook per figure group (nbformat; outputs left empty).
+
+    python scripts/make_notebooks.py            # rewrite every notebook
+    python scripts/make_notebooks.py --check    # exit 1 when a notebook differs from what this writes
+
+The notebooks only read ``results/`` (or ``$DUALGRAPH_RESULTS``) and draw with :mod:`dualgraph.plotting`; they
+never train or evaluate. ``tests/test_experiments.py`` executes each against a tiny results set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SETUP = """\
+%matplotlib inline
+import os
+from pathlib import Path
+
+from IPython.display import Markdown, display
+
+from dualgraph import plotting
+from dualgraph.experiments import read_rows
+
+# Results root: $DUALGRAPH_RESULTS, default results/ (relative to the repository root or to notebooks/).
+RESULTS = Path(os.environ.get("DUALGRAPH_RESULTS", "results"))
+if not RESULTS.is_absolute() and not RESULTS.exists() and (Path("..") / RESULTS).exists():
+    RESULTS = Path("..") / RESULTS
+EXP = RESULTS / "{experiment}"
+plotting.ensure_merged(EXP)  # merges the finished jobs only if the summary files are missing
+print(EXP.resolve())"""
+
+GROUPS = {
+    "reward_convergence": {
+        "title": "Reward convergence (Fig. figRewardConvergence)",
+        "text": "Episode reward during stages 2-3 of training: (a) R = 1..6 message-passing rounds, (b) the "
+        "proposed policy against No Split, Mean Split, GNN PPO and MLP PPO. Bands: 95 % CI over training "
+        "seeds of a moving average.",
+        "cells": [
+            "display(plotting.fig_reward_convergence(EXP, window=10))",
+            "rows = read_rows(EXP / 'curve_summary.csv')\n"
+            "last = {}\n"
+            "for r in rows:\n"
+            "    last[r['label']] = r  # the last logged update of each variant\n"
+            "lines = [f\"| {k} | {v['reward_mean']:.3f} ± {v['reward_ci']:.3f} | {v['n']} |\"\n"
+            "         for k, v in last.items()]\n"
+            "head = '| variant | final reward | n seeds |\\n|---|---|---|\\n'\n"
+            "display(Markdown(head + '\\n'.join(lines)))",
+        ],
+    },
+    "completion": {
+        "title": "Task completion performance (Fig. figCompletionPerformance)",
+        "text": "Makespan and completed tasks vs the number of tasks M (C = 0.5) and vs the task-graph "
+        "complexity (M = 6) for every method, then decision time per method and the paired gap to the "
+        "oracle (M <= 6). Bands: 95 % CI over episodes (test scenarios x training seeds).",
+        "cells": [
+            "display(plotting.fig_completion(EXP))",
+            "display(plotting.fig_decision_time(EXP))",
+            "fig = plotting.fig_oracle_gap(EXP)\nif fig is not None:\n    display(fig)",
+            "display(Markdown((EXP / 'table.md').read_text()))",
+        ],
+    },
+    "prediction_accuracy": {
+        "title": "Prediction accuracy vs complexity (Fig. figPredictionAccuracyComplexity)",
+        "text": "Accuracy 1 - mean relative error of the predicted T_total against the makespan of the "
+        "executed decision, at every decision epoch, for the Proposed, GNN and MLP predictors (M = 6).",
+        "cells": [
+            "display(plotting.fig_prediction_accuracy(EXP))",
+            "rows = [r for r in read_rows(EXP / 'prediction_summary.csv') if r['epochs'] == 'all']\n"
+            "lines = [f\"| {r['method']} | {r['complexity']:.2f} | {r['accuracy_mean']:.3f}\"\n"
+            "         f\" ± {r['accuracy_ci']:.3f} | {r['n']} |\" for r in rows]\n"
+            "display(Markdown('| method | C | accuracy | n |\\n|---|---|---|---|\\n' + '\\n'.join(lines)))",
+        ],
+    },
+    "rounds": {
+        "title": "Message-passing rounds (Fig. figMessagePassingRounds)",
+        "text": "Makespan, completed tasks and prediction accuracy vs R = 1..6 (R = 5 is the proposed "
+        "policy), one line per task-graph complexity (M = 6).",
+        "cells": [
+            "display(plotting.fig_rounds(EXP))",
+            "display(Markdown((EXP / 'table.md').read_text()))",
+        ],
+    },
+    "task_graphs": {
+        "title": "Task-graph examples (Fig. figTaskGraphExamples)",
+        "text": "DAGs drawn by `dualgraph.generator.random_dag` at complexity 0.05..0.75 (yellow: no "
+        "predecessor), and the edge count, longest chain and source fraction over many draws.",
+        "cells": [
+            "display(plotting.fig_task_graphs(EXP))",
+            "display(plotting.fig_task_graph_stats(EXP))",
+        ],
+    },
+    "generalisation": {
+        "title": "Size generalisation (beyond the paper)",
+        "text": "The proposed policy trained on N = 5, M <= 6, tested on M up to 20 and N up to 10 against "
+        "the baselines; the shaded range is the training range.",
+        "cells": [
+            "display(plotting.fig_generalisation(EXP))",
+            "display(plotting.fig_decision_time(EXP))",
+            "display(Markdown((EXP / 'table.md').read_text()))",
+        ],
+    },
+}
+
+
+def build(name: str, spec: dict) -> nbformat.NotebookNode:
+    nb = new_notebook()
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nb.metadata["language_info"] = {"name": "python"}
+    cmd = f"python scripts/benchmark.py -m experiment={name} hydra/launcher=joblib"
+    head = f"# {spec['title']}\n\n{spec['text']}\n\nResults come from `{cmd}` (see docs/results_section.md);"
+    head += " this notebook only reads them."
+    cells = [new_markdown_cell(head), new_code_cell(SETUP.format(experiment=name))]
+    cells += [new_code_cell(src) for src in spec["cells"]]
+    for i, c in enumerate(cells):
+        c["id"] = f"{name[:20]}-{i}"
+    nb.cells = cells
+    return nb
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=str(ROOT / "notebooks"))
+    p.add_argument("--check", action="store_true")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stale = []
+    for name, spec in GROUPS.items():
+        text = nbformat.writes(build(name, spec)) + "\n"
+        path = out / f"{name}.ipynb"
+        if args.check:
+            if not path.exists() or path.read_text() != text:
+                stale.append(path)
+        else:
+            path.write_text(text)
+            print(path)
+    for path in stale:
+        print(f"out of date: {path} (run python scripts/make_notebooks.py)")
+    return 1 if stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

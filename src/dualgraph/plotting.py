@@ -1,0 +1,436 @@
+"""Figures of the paper's Sec. IV-A from ``results/`` (the merged files of :mod:`dualgraph.experiments`).
+
+Every ``fig_*`` function takes an experiment directory and returns a :class:`matplotlib.figure.Figure`, or
+None when its results are missing; figures are built without pyplot (rendered by Agg on save, shown by
+``display`` in a notebook). :func:`plot_all` merges every experiment and writes each figure as PNG and PDF.
+Bands are 95 % confidence intervals: over training seeds for training curves, over episodes (test scenarios x
+training seeds) elsewhere.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from dualgraph.evaluation import mean_ci
+from dualgraph.experiments import merge_experiment, read_rows
+
+COLORS = {
+    "Proposed": "#d62728",
+    "No Split": "#1f77b4",
+    "Mean Split": "#2ca02c",
+    "GNN PPO": "#9467bd",
+    "GNN": "#9467bd",
+    "MLP PPO": "#8c564b",
+    "MLP": "#8c564b",
+    "No reconfiguration": "#ff7f0e",
+    "Greedy": "#17becf",
+    "Nearest": "#7f7f7f",
+    "Resource priority": "#bcbd22",
+    "Random": "#e377c2",
+    "HEFT": "#393b79",
+    "Oracle": "#000000",
+}
+ROUND_COLORS = ("#c6dbef", "#9ecae1", "#6baed6", "#3182bd", "#d62728", "#08306b")
+LABELS = {
+    "makespan": "Makespan $T_{total}$ (s)",
+    "n_success": "Completed tasks (on time)",
+    "decision_time": "Decision time (ms per decision)",
+    "accuracy": "Prediction accuracy $1-$MRE",
+    "n_tasks": "Number of tasks $M$",
+    "n_uavs": "Number of UAVs $N$",
+    "complexity": "Task-graph complexity $C_T$",
+    "rounds": "Message-passing rounds $R$",
+    "step": "Environment steps (decisions)",
+    "reward": "Episode reward (dimensionless)",
+}
+
+
+def _rows(path: Path) -> list[dict[str, Any]] | None:
+    return read_rows(path) if path.exists() else None
+
+
+def _close(a: Any, b: float) -> bool:
+    return isinstance(a, (int, float)) and math.isclose(float(a), b, abs_tol=1e-9)
+
+
+def _color(label: str, i: int) -> str:
+    return COLORS.get(label, f"C{i % 10}")
+
+
+def band(ax: Axes, x, mean, lo, hi, label: str, color: str, marker: str | None = "o") -> None:
+    """A line with a shaded band ``[lo, hi]`` (no band where the CI is undefined)."""
+    x, mean, lo, hi = (np.asarray(v, dtype=float) for v in (x, mean, lo, hi))
+    ax.plot(x, mean, marker=marker, ms=4, lw=1.5, label=label, color=color)
+    ok = np.isfinite(lo) & np.isfinite(hi)
+    if ok.any():
+        ax.fill_between(x[ok], lo[ok], hi[ok], color=color, alpha=0.18, lw=0)
+
+
+def series(
+    rows: Iterable[Mapping[str, Any]], x: str, metric: str, where: Callable[[Mapping[str, Any]], bool]
+) -> dict[str, tuple[np.ndarray, ...]]:
+    """``{method: (x, mean, lo, hi)}`` of ``metric`` over rows selected by ``where``, sorted by ``x``."""
+    out: dict[str, list[tuple[float, float, float, float]]] = {}
+    for r in rows:
+        if where(r):
+            out.setdefault(str(r["method"]), []).append(
+                (float(r[x]), float(r[f"{metric}_mean"]), float(r[f"{metric}_lo"]), float(r[f"{metric}_hi"]))
+            )
+    return {k: tuple(np.array(c) for c in zip(*sorted(v), strict=True)) for k, v in out.items()}
+
+
+def _panel(
+    ax: Axes, rows, x: str, metric: str, where, title: str, scale: float = 1.0, order: Sequence[str] = ()
+) -> None:
+    data = series(rows, x, metric, where)
+    names = [n for n in order if n in data] + sorted(n for n in data if n not in order)
+    for i, name in enumerate(names):
+        xs, m, lo, hi = data[name]
+        band(ax, xs, m * scale, lo * scale, hi * scale, name, _color(name, i))
+    ax.set_xlabel(LABELS[x])
+    ax.set_ylabel(LABELS[metric])
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+
+
+def _legend(fig: Figure, ax: Axes, ncol: int = 6) -> None:
+    """One legend for the figure, below the panels."""
+    h, lab = ax.get_legend_handles_labels()
+    if h:
+        fig.legend(h, lab, loc="lower center", ncol=min(ncol, len(h)), frameon=False, fontsize=8)
+
+
+def _ax_legend(ax: Axes, **kw: Any) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+
+
+METHOD_ORDER = ("Proposed", "No Split", "Mean Split", "GNN PPO", "MLP PPO", "No reconfiguration", "Greedy",
+                "HEFT", "Nearest", "Resource priority", "Random", "Oracle")  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------- figures
+def smoothed_curves(rows: Iterable[Mapping[str, Any]], metric: str = "reward", window: int = 10) -> dict:
+    """``{label: (step, mean, lo, hi)}``: per training seed, a trailing moving average over ``window``
+    updates of stages 2-3, then the mean and 95 % CI over seeds at each step."""
+    per: dict[str, dict[Any, list[tuple[float, float]]]] = {}
+    for r in rows:
+        if r["stage"] in ("assign_rl", "joint_rl") and math.isfinite(float(r[metric])):
+            per.setdefault(str(r["label"]), {}).setdefault(r["train_seed"], []).append((r["step"], r[metric]))
+    out = {}
+    for label, seeds in per.items():
+        smooth: dict[float, list[float]] = {}
+        for pts in seeds.values():
+            pts.sort()
+            v = np.array([p[1] for p in pts], dtype=float)
+            c = np.cumsum(np.insert(v, 0, 0.0))
+            n = np.minimum(np.arange(1, len(v) + 1), window)
+            avg = (c[1:] - c[np.arange(1, len(v) + 1) - n]) / n
+            for (s, _), a in zip(pts, avg, strict=True):
+                smooth.setdefault(float(s), []).append(float(a))
+        steps = sorted(smooth)
+        stats = [mean_ci(smooth[s]) for s in steps]
+        m = np.array([s[0] for s in stats])
+        h = np.array([s[1] for s in stats])
+        out[label] = (np.array(steps), m, m - h, m + h)
+    return out
+
+
+def _round_label(r: Mapping[str, Any]) -> str:
+    base = f"R = {r['rounds']}" if r.get("rounds", "") != "" else str(r["label"])
+    return base if str(r["label"]).startswith("R = ") else f"{base} ({r['label']})"
+
+
+def fig_reward_convergence(exp_dir: str | Path, window: int = 10) -> Figure | None:
+    """Fig. figRewardConvergence: (a) R = 1..6, (b) Proposed vs the learned ablations."""
+    rows = _rows(Path(exp_dir) / "curves.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    boundary = [r["step"] for r in rows if r["stage"] == "assign_rl"]
+    for ax, tag, title in (
+        (axes[0], "rounds", "(a) message-passing rounds"),
+        (axes[1], "baselines", "(b) ablations"),
+    ):
+        sel = [r for r in rows if tag in str(r["tags"]).split(";")]
+        if tag == "rounds":  # label by R; the proposed policy is one of them
+            sel = [{**r, "label": _round_label(r)} for r in sel]
+        curves = smoothed_curves(sel, "reward", window)
+        order = sorted(curves, key=lambda s: (METHOD_ORDER.index(s) if s in METHOD_ORDER else 99, s))
+        for i, label in enumerate(order):
+            color = (
+                ROUND_COLORS[int(label[4]) - 1] if label[4:5].isdigit() and label[5:6] in ("", " ") else None
+            )
+            band(ax, *curves[label], label, color or _color(label, i), marker=None)
+        if boundary:
+            ax.axvline(max(boundary), color="0.5", ls="--", lw=1)
+            ax.text(
+                max(boundary), ax.get_ylim()[0], " stage 3 (joint RL) →", fontsize=7, color="0.4", va="bottom"
+            )
+        ax.set_xlabel(LABELS["step"])
+        ax.set_ylabel(LABELS["reward"])
+        ax.set_title(f"{title} (moving average of {window} updates)")
+        ax.grid(alpha=0.3)
+        _ax_legend(ax, fontsize=8)
+    return fig
+
+
+def fig_completion(exp_dir: str | Path) -> Figure | None:
+    """Fig. figCompletionPerformance: makespan and completed tasks vs M (C = 0.5) and vs C (M = 6)."""
+    rows = _rows(Path(exp_dir) / "summary.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(14, 4.4), layout="constrained")
+    axes = fig.subplots(1, 4)
+    c_ref, m_ref = reference_cell(rows)
+    vs_m = lambda r: _close(r["complexity"], c_ref) and r["n_uavs"] == 5  # noqa: E731
+    vs_c = lambda r: r["n_tasks"] == m_ref and r["n_uavs"] == 5  # noqa: E731
+    cm, mm = f"($C_T$ = {c_ref:.2f})", f"(M = {m_ref})"
+    _panel(axes[0], rows, "n_tasks", "makespan", vs_m, f"(a) makespan vs M {cm}", order=METHOD_ORDER)
+    _panel(axes[1], rows, "n_tasks", "n_success", vs_m, f"(b) completed vs M {cm}", order=METHOD_ORDER)
+    _panel(axes[2], rows, "complexity", "makespan", vs_c, f"(c) makespan vs $C_T$ {mm}", order=METHOD_ORDER)
+    _panel(axes[3], rows, "complexity", "n_success", vs_c, f"(d) completed vs $C_T$ {mm}", order=METHOD_ORDER)
+    fig.get_layout_engine().set(rect=(0, 0.08, 1, 0.92))
+    _legend(fig, axes[0])
+    return fig
+
+
+def reference_cell(rows: Sequence[Mapping[str, Any]]) -> tuple[float, int]:
+    """``(C, M)`` of the "vs M" and "vs C" slices at N = 5: C = 0.5 when evaluated (else the smallest C),
+    M = the largest M evaluated."""
+    cs = sorted({float(r["complexity"]) for r in rows if r["n_uavs"] == 5}) or [0.5]
+    c_ref = 0.5 if any(_close(c, 0.5) for c in cs) else cs[0]
+    return c_ref, max([int(r["n_tasks"]) for r in rows if r["n_uavs"] == 5] or [6])
+
+
+def fig_decision_time(exp_dir: str | Path) -> Figure | None:
+    """Decision time per method vs M (log scale) at N = 5 and the reference complexity."""
+    rows = _rows(Path(exp_dir) / "summary.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(6, 4.2), layout="constrained")
+    ax = fig.subplots()
+    c_ref, _ = reference_cell(rows)
+    where = lambda r: _close(r["complexity"], c_ref) and r["n_uavs"] == 5  # noqa: E731
+    _panel(ax, rows, "n_tasks", "decision_time", where, f"decision time (N = 5, $C_T$ = {c_ref:.2f})", 1e3,
+           METHOD_ORDER)  # fmt: skip
+    ax.set_yscale("log")
+    _ax_legend(ax, fontsize=7, ncol=2)
+    return fig
+
+
+def fig_oracle_gap(exp_dir: str | Path) -> Figure | None:
+    """Paired gap to the oracle (M <= 6, C = 0.5): relative makespan gap and completed-task difference."""
+    rows = _rows(Path(exp_dir) / "oracle_gap.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    c_ref, _ = reference_cell(rows)
+    sel = [r for r in rows if _close(r["complexity"], c_ref)]
+    for ax, key, scale, ylabel in (
+        (axes[0], "makespan_gap", 100.0, "Makespan gap to the oracle (%)"),
+        (axes[1], "success_diff", 1.0, "Completed tasks minus the oracle's"),
+    ):
+        names = [n for n in METHOD_ORDER if any(r["method"] == n for r in sel)]
+        for i, name in enumerate(names):
+            pts = sorted((r["n_tasks"], r[f"{key}_mean"], r[f"{key}_ci"]) for r in sel if r["method"] == name)
+            xs, m, h = (np.array(c, dtype=float) for c in zip(*pts, strict=True))
+            band(ax, xs, m * scale, (m - h) * scale, (m + h) * scale, name, _color(name, i))
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel(LABELS["n_tasks"])
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    _ax_legend(axes[0], fontsize=7, ncol=2)
+    return fig
+
+
+def fig_prediction_accuracy(exp_dir: str | Path) -> Figure | None:
+    """Fig. figPredictionAccuracyComplexity: accuracy vs complexity (all decision epochs)."""
+    rows = _rows(Path(exp_dir) / "prediction_summary.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(6, 4.2), layout="constrained")
+    ax = fig.subplots()
+    where = lambda r: r["epochs"] == "all"  # noqa: E731
+    _panel(
+        ax,
+        rows,
+        "complexity",
+        "accuracy",
+        where,
+        "completion-time prediction (M = 6)",
+        order=("Proposed", "GNN", "MLP"),
+    )
+    _ax_legend(ax, fontsize=8)
+    return fig
+
+
+def fig_rounds(exp_dir: str | Path) -> Figure | None:
+    """Fig. figMessagePassingRounds: makespan, completed tasks and accuracy vs R, one line per complexity."""
+    d = Path(exp_dir)
+    rows, pred = _rows(d / "summary.csv"), _rows(d / "prediction_summary.csv") or []
+    if not rows:
+        return None
+    fig = Figure(figsize=(13, 4.2), layout="constrained")
+    axes = fig.subplots(1, 3)
+    pred = [r for r in pred if r["epochs"] == "all"]
+    for ax, data, metric, title in (
+        (axes[0], rows, "makespan", "(a) makespan"),
+        (axes[1], rows, "n_success", "(b) completed tasks"),
+        (axes[2], pred, "accuracy", "(c) prediction accuracy"),
+    ):
+        byc = [{**r, "method": f"$C_T$ = {float(r['complexity']):.2f}"} for r in data if r["rounds"] != ""]
+        _panel(ax, byc, "rounds", metric, lambda r: True, title)
+        cells: dict[float, list[float]] = {}  # the mean over complexities (cells have equal sizes)
+        for r in byc:
+            cells.setdefault(float(r["rounds"]), []).append(float(r[f"{metric}_mean"]))
+        if cells:
+            xs = sorted(cells)
+            ax.plot(xs, [np.mean(cells[x]) for x in xs], "k--s", ms=4, lw=1.5, label="mean over $C_T$")
+        ax.set_xticks(range(1, 7))
+    _ax_legend(axes[0], fontsize=8)
+    return fig
+
+
+def draw_dag(ax: Axes, n_tasks: int, edges: Sequence[Sequence[int]], layers: Sequence[int]) -> None:
+    """Draw a task DAG left to right by layer; sources yellow, tasks with predecessors white."""
+    pos = {}
+    for layer in sorted(set(layers)):
+        nodes = [m for m in range(n_tasks) if layers[m] == layer]
+        for k, m in enumerate(nodes):
+            pos[m] = (layer, (k - (len(nodes) - 1) / 2) * 1.0)
+    has_pred = {int(v) for _, v in edges}
+    for u, v in edges:
+        skip = layers[int(v)] - layers[int(u)] > 1  # bend edges that jump layers so they miss the nodes
+        arrow = {"arrowstyle": "-|>", "color": "0.3", "lw": 0.9, "shrinkA": 9, "shrinkB": 9,
+                 "connectionstyle": f"arc3,rad={0.3 if skip else 0.0}"}  # fmt: skip
+        ax.annotate("", xy=pos[int(v)], xytext=pos[int(u)], arrowprops=arrow)
+    for m, (x, y) in pos.items():
+        ax.scatter([x], [y], s=260, c="white" if m in has_pred else "#f7d53b", edgecolors="k", zorder=3)
+        ax.text(x, y, str(m + 1), ha="center", va="center", fontsize=8, zorder=4)
+    ax.set_xlim(-0.6, max(layers) + 0.6)
+    ax.set_ylim(-(n_tasks / 2) - 0.2, n_tasks / 2 + 0.2)
+    ax.set_axis_off()
+
+
+def fig_task_graphs(exp_dir: str | Path) -> Figure | None:
+    """Fig. figTaskGraphExamples: one generated DAG per complexity (yellow: no predecessor)."""
+    path = Path(exp_dir) / "task_graphs.json"
+    if not path.exists():
+        return None
+    ex = json.loads(path.read_text())
+    cols = min(4, len(ex))
+    rows = math.ceil(len(ex) / cols)
+    fig = Figure(figsize=(3.2 * cols, 2.6 * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    for ax, e in zip(axes, ex, strict=False):
+        draw_dag(ax, e["n_tasks"], e["edges"], e["layers"])
+        ax.set_title(f"$C_T$ = {e['complexity']:.2f} ({len(e['edges'])} edges)", fontsize=9)
+    for ax in axes[len(ex) :]:
+        ax.set_axis_off()
+    return fig
+
+
+def fig_task_graph_stats(exp_dir: str | Path) -> Figure | None:
+    """Edges, depth and source fraction of generated DAGs vs complexity (means over draws)."""
+    rows = _rows(Path(exp_dir) / "task_graph_stats.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(12, 3.8), layout="constrained")
+    axes = fig.subplots(1, 3)
+    panels = (
+        ("edges_mean", "Edges (count)"),
+        ("depth_mean", "Longest chain (tasks)"),
+        ("source_fraction_mean", "Tasks without predecessor (fraction)"),
+    )
+    for ax, (key, ylabel) in zip(axes, panels, strict=True):
+        for i, m in enumerate(sorted({r["n_tasks"] for r in rows})):
+            pts = sorted((r["complexity"], r[key]) for r in rows if r["n_tasks"] == m)
+            ax.plot(*zip(*pts, strict=True), marker="o", ms=3, label=f"M = {m}", color=f"C{i}")
+        ax.set_xlabel(LABELS["complexity"])
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    _ax_legend(axes[0], fontsize=8)
+    return fig
+
+
+def fig_generalisation(exp_dir: str | Path) -> Figure | None:
+    """Size generalisation (trained on N = 5, M <= 6): vs M at N = 5 and vs N at M = 6 (C = 0.5)."""
+    rows = _rows(Path(exp_dir) / "summary.csv")
+    if not rows:
+        return None
+    fig = Figure(figsize=(14, 4.4), layout="constrained")
+    axes = fig.subplots(1, 4)
+    m_ref = min(int(r["n_tasks"]) for r in rows)
+    vs_m = lambda r: r["n_uavs"] == 5  # noqa: E731
+    vs_n = lambda r: r["n_tasks"] == m_ref  # noqa: E731
+    _panel(axes[0], rows, "n_tasks", "makespan", vs_m, "(a) makespan vs M (N = 5)", order=METHOD_ORDER)
+    _panel(axes[1], rows, "n_tasks", "n_success", vs_m, "(b) completed vs M (N = 5)", order=METHOD_ORDER)
+    _panel(axes[2], rows, "n_uavs", "makespan", vs_n, f"(c) makespan vs N (M = {m_ref})", order=METHOD_ORDER)
+    _panel(
+        axes[3], rows, "n_tasks", "decision_time", vs_m, "(d) decision time vs M (N = 5)", 1e3, METHOD_ORDER
+    )
+    axes[3].set_yscale("log")
+    for ax in axes[:2]:
+        ax.axvspan(0, 6, color="0.9", zorder=0)  # the training range
+    fig.get_layout_engine().set(rect=(0, 0.08, 1, 0.92))
+    _legend(fig, axes[0])
+    return fig
+
+
+FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
+    "reward_convergence": ("reward_convergence", fig_reward_convergence),
+    "completion": ("completion", fig_completion),
+    "decision_time": ("completion", fig_decision_time),
+    "oracle_gap": ("completion", fig_oracle_gap),
+    "prediction_accuracy": ("prediction_accuracy", fig_prediction_accuracy),
+    "message_passing_rounds": ("rounds", fig_rounds),
+    "task_graph_examples": ("task_graphs", fig_task_graphs),
+    "task_graph_stats": ("task_graphs", fig_task_graph_stats),
+    "generalisation": ("generalisation", fig_generalisation),
+}
+"""Figure file name → (experiment directory, figure function)."""
+
+
+def save(fig: Figure, figures_dir: str | Path, name: str, dpi: int = 150) -> list[Path]:
+    """Write ``<name>.png`` and ``<name>.pdf``."""
+    d = Path(figures_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = [d / f"{name}.png", d / f"{name}.pdf"]
+    for p in paths:
+        fig.savefig(p, dpi=dpi)
+    return paths
+
+
+def plot_all(results_dir: str | Path, figures_dir: str | Path, merge: bool = True) -> list[Path]:
+    """Merge each experiment under ``results_dir`` (unless ``merge=False``) and write every figure whose
+    results exist into ``figures_dir``. Returns the files written."""
+    results = Path(results_dir)
+    if merge:
+        for exp in {e for e, _ in FIGURES.values()}:
+            if (results / exp).is_dir():
+                merge_experiment(results / exp)
+    written = []
+    for name, (exp, fn) in FIGURES.items():
+        fig = fn(results / exp) if (results / exp).is_dir() else None
+        if fig is not None:
+            written += save(fig, figures_dir, name)
+    return written
+
+
+def ensure_merged(exp_dir: str | Path) -> None:
+    """Merge an experiment's finished jobs when none of its summary files exists yet (used by notebooks)."""
+    d = Path(exp_dir)
+    merged = ("summary.csv", "curves.csv", "task_graphs.json", "prediction_summary.csv")
+    if d.is_dir() and not any((d / f).exists() for f in merged):
+        merge_experiment(d)

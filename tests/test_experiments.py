@@ -1,0 +1,280 @@
+"""Benchmark infrastructure (issue 5): experiment configs, sweeps on joblib and submitit_local, skip / force,
+aggregation, figures and notebooks, on a tiny budget in a tmp results directory."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from dualgraph import experiments as ex
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = sorted(p.stem for p in (ROOT / "configs" / "experiment").glob("*.yaml") if p.stem != "base")
+EVALUATING = ["reward_convergence", "completion", "prediction_accuracy", "rounds", "generalisation"]
+GRIDS = "[{n_uavs:[5],n_tasks:[2,3],complexity:[0.5]},{n_uavs:[5],n_tasks:[3],complexity:[0.25]}]"
+
+
+def tiny(results: Path, *, force: bool = True) -> list[str]:
+    """Overrides of a tiny budget (`++` so they apply when the sweep spans experiments)."""
+    p = "++" if force else ""
+    budget = ["train=quick", "env.n_tasks=[1,3]", "algo.n_envs=4", "algo.n_steps=4"]
+    paths = [f"{p}results_dir={results}", f"{p}models_dir={results.parent / 'models'}"]
+    return budget + paths + [f"{p}bench.n_eval_seeds=2", f"{p}bench.grids={GRIDS}"]
+
+
+def bench(*args: str, timeout: int = 240) -> subprocess.CompletedProcess:
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "benchmark.py"), *args],
+        capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return p
+
+
+# ---------------------------------------------------------------------------------------------- configs
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_config_composes(name):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
+        cfg = compose("config", overrides=[f"experiment={name}"], return_hydra_config=True)
+    assert cfg.bench.name == name
+    params = cfg.hydra.sweeper.params
+    seeds = [int(s) for s in str(params.seed).split(",")]
+    for v in str(params.variant).split(","):
+        assert v in cfg.variants, v
+        var = ex.Variant.from_dict(v, dict(cfg.variants[v]))
+        if var.learned:
+            assert len(seeds) >= 3, "learned variants need >= 3 training seeds"
+            for group in var.overrides:
+                assert group in cfg, group  # overrides only change existing config keys
+        if "oracle" in var.methods:
+            assert var.max_tasks is not None and var.max_tasks <= 6
+    for grid in cfg.bench.get("grids", []):
+        assert set(grid) == {"n_uavs", "n_tasks", "complexity"}
+
+
+def test_launcher_configs_compose():
+    from hydra import compose, initialize_config_dir
+
+    for launcher, target in (("joblib", "JoblibLauncher"), ("submitit_local", "LocalLauncher"),
+                             ("submitit_slurm", "SlurmLauncher")):  # fmt: skip
+        with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
+            cfg = compose(
+                "config", overrides=["experiment=completion", f"hydra/launcher={launcher}"],
+                return_hydra_config=True,
+            )  # fmt: skip
+        assert cfg.hydra.launcher._target_.endswith(target)
+    assert cfg.hydra.launcher.cpus_per_task == 1
+
+
+# ---------------------------------------------------------------------------------------------- library
+def test_variant_job_name_and_finish_mark(tmp_path):
+    v = ex.Variant.from_dict("greedy", {"label": "Greedy", "methods": ["greedy"], "seeds": [0]})
+    assert v.runs_for(0) and not v.runs_for(1) and v.label_of("greedy") == "Greedy"
+    assert v.test_seeds([10, 11, 12], 0) == [10, 11, 12]
+    o = ex.Variant.from_dict("oracle", {"methods": ["oracle"], "seeds": [0, 1], "shard": True})
+    assert o.test_seeds([10, 11, 12], 0) == [10, 12] and o.test_seeds([10, 11, 12], 1) == [11]
+    with pytest.raises(ValueError, match="shard"):
+        ex.Variant.from_dict("p", {"learned": True, "shard": True})
+    with pytest.raises(ValueError, match="unknown keys"):
+        ex.Variant.from_dict("x", {"learnd": True})
+    assert ex.job_name("r3", 2) == "r3-s2"
+    with pytest.raises(ValueError):
+        ex.job_name("a/b", 0)
+    d = tmp_path / "job"
+    d.mkdir()
+    (d / "episodes.csv").write_text("x\n")
+    assert not ex.is_finished(d)
+    ex.write_metadata(d, job="job", seed=0)
+    meta = json.loads((d / "metadata.json").read_text())
+    assert ex.is_finished(d) and meta["versions"]["numpy"] and "commit" in meta["git"]
+    ex.clear_job(d)
+    assert not ex.is_finished(d) and not (d / "episodes.csv").exists()
+
+
+def test_model_key_is_stable_and_readable():
+    spec = {"model": {"encoder": "gnn", "rounds": 3}, "split": "learn", "seed": 1, "train": {"a": 1}}
+    key = ex.model_key(spec)
+    assert key.startswith("gnn-r3-learn-s1-") and key == ex.model_key(json.loads(json.dumps(spec)))
+    assert key != ex.model_key({**spec, "seed": 2})
+
+
+def test_scalar_log_keeps_last_value_and_builds_curve(tmp_path):
+    log = ex.ScalarLog(tmp_path / "log.csv")
+    log("assign_rl/charts/episodic_reward", 1.0, 128)
+    log("assign_rl/losses/policy_loss", 0.5, 128)
+    log("pretrain/losses/pred", 2.0, 0)
+    log.close()
+    log = ex.ScalarLog(tmp_path / "log.csv")  # a resumed run logs the same step again
+    log("assign_rl/charts/episodic_reward", 3.0, 128)
+    log("joint_rl/charts/success_rate", 0.9, 256)
+    log.close()
+    rows = ex.curve_rows(ex.read_scalar_log(tmp_path / "log.csv"))
+    assert [(r["stage"], r["step"]) for r in rows] == [("pretrain", 0), ("assign_rl", 128), ("joint_rl", 256)]
+    assert rows[1]["reward"] == 3.0 and rows[1]["policy_loss"] == 0.5 and math.isnan(rows[1]["makespan"])
+    assert rows[0]["pred"] == 2.0 and rows[2]["success_rate"] == 0.9
+
+
+def test_dag_examples_and_stats():
+    assert ex.dag_layers(4, [(0, 1), (1, 2), (0, 3)]) == [0, 1, 2, 1]
+    exs = ex.task_graph_examples([0.05, 0.75], 6, seed=0)
+    assert [len(e["edges"]) for e in exs] == [1, 11]  # round(C * 15)
+    assert all(e["depth"] == max(e["layers"]) + 1 for e in exs)
+    stats = ex.task_graph_stats([0.0, 1.0], [5], n_draws=3, seed=0)
+    assert stats[0]["edges_mean"] == 0 and stats[0]["source_fraction_mean"] == 1.0
+    assert stats[1]["edges_mean"] == 10 and stats[1]["depth_mean"] == 5
+
+
+def test_oracle_gap_and_accuracy_summary():
+    base = {"n_uavs": 5, "n_tasks": 3, "complexity": 0.5}
+    eps = [
+        {**base, "method": "Oracle", "seed": 1, "makespan": 10.0, "n_success": 3},
+        {**base, "method": "Oracle", "seed": 2, "makespan": 20.0, "n_success": 2},
+        {**base, "method": "Greedy", "seed": 1, "makespan": 11.0, "n_success": 3},
+        {**base, "method": "Greedy", "seed": 2, "makespan": 24.0, "n_success": 1},
+    ]
+    (gap,) = ex.oracle_gap(eps)
+    assert gap["method"] == "Greedy" and gap["n"] == 2
+    assert math.isclose(gap["makespan_gap_mean"], 0.15) and gap["success_diff_mean"] == -0.5
+    rows = [{**base, "variant": "p", "method": "P", "epoch": e, "rel_error": r}
+            for e, r in ((0, 0.1), (1, 0.3), (0, 0.2))]  # fmt: skip
+    acc = {r["epochs"]: r for r in ex.accuracy_summary(rows)}
+    assert math.isclose(acc["all"]["accuracy_mean"], 0.8) and math.isclose(
+        acc["first"]["accuracy_mean"], 0.85
+    )
+    assert acc["all"]["n"] == 3 and acc["first"]["n"] == 2
+
+
+# ---------------------------------------------------------------------------------------------- end to end
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    """A tiny results set: every evaluating experiment (variant proposed, 2 training seeds) on joblib, the
+    completion baselines and the no-reconfiguration variant on submitit_local, and the task graphs."""
+    tmp = tmp_path_factory.mktemp("bench")
+    res = tmp / "results"
+    bench("-m", f"experiment={','.join(EVALUATING)}", "hydra/launcher=joblib", "++variant=proposed",
+          "seed=0,1", f"hydra.sweep.dir={tmp / 'sweep_joblib'}", *tiny(res))  # fmt: skip
+    bench("-m", "experiment=completion", "hydra/launcher=submitit_local", "variant=greedy,oracle,no_reconf",
+          "seed=0", f"hydra.sweep.dir={tmp / 'sweep_submitit'}", *tiny(res, force=False))  # fmt: skip
+    bench("experiment=task_graphs", f"results_dir={res}", f"hydra.run.dir={tmp / 'run'}")
+    return res
+
+
+def test_joblib_sweep_writes_jobs_with_metadata(results):
+    for name in EVALUATING:
+        for seed in (0, 1):
+            d = results / name / f"proposed-s{seed}"
+            meta = json.loads((d / "metadata.json").read_text())
+            assert meta["seed"] == seed and meta["experiment"] == name and meta["wall_seconds"] > 0
+            assert meta["config"]["bench"]["n_eval_seeds"] == 2 and meta["eval_seeds"] == [
+                10_000_000,
+                10_000_001,
+            ]
+            assert (
+                meta["versions"]["torch"] and "commit" in meta["git"] and meta["choices"]["train"] == "quick"
+            )
+            assert (d / "episodes.csv").exists() and (d / "curve.csv").exists()
+            assert len(ex.read_rows(d / "episodes.csv")) == 2 * 3  # 2 seeds x 3 cells
+    assert (results / "prediction_accuracy" / "proposed-s0" / "prediction.csv").exists()
+    models = sorted((results.parent / "models").iterdir())
+    assert len(models) == 2 and all((m / "final.pt").exists() for m in models)  # shared by the experiments
+    trained = [
+        json.loads((results / n / "proposed-s0" / "metadata.json").read_text())["trained"] for n in EVALUATING
+    ]
+    assert sum(trained) == 1  # one job trained the seed-0 policy, the others loaded it
+
+
+def test_submitit_local_sweep_runs_baselines_and_reuses_policies(results):
+    c = results / "completion"
+    assert ex.is_finished(c / "greedy-s0") and ex.is_finished(c / "oracle-s0")
+    meta = json.loads((c / "no_reconf-s0" / "metadata.json").read_text())
+    assert meta["reconfigure"] is False and meta["trained"] is False  # the proposed policy, from the store
+    assert {r["reconfigure"] for r in ex.read_rows(c / "no_reconf-s0" / "episodes.csv")} == {"False"}
+
+
+def test_rerun_skips_finished_jobs_and_force_reruns(results, tmp_path):
+    meta = results / "completion" / "proposed-s0" / "metadata.json"
+    before = meta.stat().st_mtime_ns
+    p = bench("-m", "experiment=completion", "hydra/launcher=joblib", "variant=proposed,greedy", "seed=0,1",
+              f"hydra.sweep.dir={tmp_path / 'sweep'}", *tiny(results, force=False))  # fmt: skip
+    assert p.stdout.count("finished, skipped") == 3 and meta.stat().st_mtime_ns == before
+    assert "completion/greedy-s1: not run" in p.stdout  # deterministic baselines run for seed 0 only
+    p = bench("experiment=completion", "variant=proposed", "seed=0", "force=true",
+              f"hydra.run.dir={tmp_path / 'run'}", *tiny(results, force=False))  # fmt: skip
+    assert "done in" in p.stdout and meta.stat().st_mtime_ns > before
+    assert json.loads(meta.read_text())["trained"] is False  # the policy comes from the model store
+
+
+def test_aggregate_merges_jobs(results, tmp_path):
+    bench("aggregate=true", "experiment=completion", f"results_dir={results}", f"hydra.run.dir={tmp_path}")
+    rows = ex.read_rows(results / "completion" / "summary.csv")
+    by = {(r["method"], r["n_tasks"], r["complexity"]): r for r in rows}
+    prop = by[("Proposed", 3, 0.5)]
+    assert prop["n"] == 4 and prop["n_train_seeds"] == 2  # 2 test seeds x 2 training seeds
+    assert prop["makespan_lo"] <= prop["makespan_mean"] <= prop["makespan_hi"]
+    assert {"Greedy", "Oracle", "No reconfiguration"} <= {r["method"] for r in rows}
+    assert (results / "completion" / "table.md").read_text().startswith("| method |")
+    assert ex.read_rows(results / "completion" / "oracle_gap.csv")
+    written = ex.merge_experiment(results / "reward_convergence")
+    curves = ex.read_rows(written["curve_summary.csv"])
+    assert curves and all(r["n"] == 2 for r in curves if r["stage"] != "pretrain")
+
+
+def test_plot_writes_png_and_pdf(results, tmp_path):
+    from dualgraph.plotting import FIGURES
+
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "plot.py"),
+        "--results",
+        str(results),
+        "--figures",
+        str(tmp_path),
+    ]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    for name in FIGURES:
+        for ext in ("png", "pdf"):
+            f = tmp_path / f"{name}.{ext}"
+            assert f.exists() and f.stat().st_size > 1000, f
+
+
+def test_notebooks_execute(results, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    ex.merge_experiment(results / "task_graphs")
+    monkeypatch.setenv("DUALGRAPH_RESULTS", str(results))
+    paths = sorted((ROOT / "notebooks").glob("*.ipynb"))
+    assert {p.stem for p in paths} == set(EXPERIMENTS)
+
+    def run(path: Path) -> None:
+        nb = nbformat.read(path, as_version=4)
+        NotebookClient(
+            nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+        ).execute()
+        figures = [o for c in nb.cells for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
+        assert figures, f"{path.name} drew no figure"
+
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(run, paths))
+
+
+def test_notebooks_match_generator():
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_notebooks.py"), "--check"],
+                       capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert p.returncode == 0, p.stdout
+
+
+def test_benchmark_needs_an_experiment(tmp_path):
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), f"hydra.run.dir={tmp_path}"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=60, env={**os.environ})  # fmt: skip
+    assert p.returncode != 0 and "choose an experiment" in p.stderr + p.stdout
