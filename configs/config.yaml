@@ -22,7 +22,7 @@ eval:
   n_tasks: [2, 4, 6]
   complexity: [0.25, 0.75]
   mode: greedy        # policy mode at evaluation: greedy | sample
-  k: 4                # best-of-K by the predictor
+  k: 1                # best-of-K candidates (1: the greedy decision alone; see scripts/evaluate.py)
   baselines: [greedy]
 
 hydra:

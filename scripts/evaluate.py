@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument(
         "--modes",
         nargs="+",
-        default=["greedy:1:predictor", "greedy:4:predictor", "greedy:8:simulator"],
+        default=["greedy:1:predictor", "greedy:4:predictor", "sample:4:predictor", "greedy:16:simulator"],
         help="MODE:K:SELECTOR with MODE greedy|sample, SELECTOR predictor|simulator",
     )
     ap.add_argument("--baselines", nargs="+", default=["greedy", "heft"])
@@ -69,20 +69,23 @@ def main() -> None:
     by_key: dict[str, dict[tuple, object]] = defaultdict(dict)
     for r in recs:
         by_key[r.method][(r.seed, r.n_tasks, r.complexity)] = r
-    ref = by_key["greedy"] if "greedy" in by_key else None
+    refs = [b for b in ("greedy", "heft") if b in by_key]
     orc = by_key.get("oracle")
-    print(f"{'method':<26}{'makespan (s)':>18}{'completed':>16}{'Δ vs greedy':>22}{'gap to oracle':>15}")
+    print(
+        f"{'method':<26}{'makespan (s)':>16}{'completed':>15}"
+        + "".join(f"{'Δ makespan vs ' + b:>24}" for b in refs)
+        + (f"{'gap to oracle':>15}" if orc else "")
+    )
     for row in aggregate(recs, by=("method",)):
         name = row["method"]
         line = (
-            f"{name:<26}{row['makespan_mean']:>10.3f} ± {row['makespan_ci']:<5.2f}"
-            f"{row['n_success_mean']:>9.3f} ± {row['n_success_ci']:<4.2f}"
+            f"{name:<26}{row['makespan_mean']:>9.3f} ± {row['makespan_ci']:<5.2f}"
+            f"{row['n_success_mean']:>8.3f} ± {row['n_success_ci']:<4.2f}"
         )
         keys = list(by_key[name])
-        if ref is not None:
-            d = [by_key[name][k].makespan - ref[k].makespan for k in keys]
-            m, h = mean_ci(d)
-            line += f"{m:>15.3f} ± {h:<6.3f}"
+        for b in refs:  # paired differences on the same scenarios
+            m, h = mean_ci([by_key[name][k].makespan - by_key[b][k].makespan for k in keys])
+            line += f"{m:>16.3f} ± {h:<6.3f}"
         if orc is not None:
             gap = [(by_key[name][k].makespan - orc[k].makespan) / orc[k].makespan for k in keys]
             line += f"{100 * np.mean(gap):>13.2f} %"

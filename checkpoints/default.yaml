@@ -1,0 +1,71 @@
+env:
+  n_uavs: 5
+  n_tasks:
+  - 1
+  - 6
+  complexity:
+  - 0.05
+  - 0.95
+  reconfigure: true
+  allocator: kkt
+  omega1: 1.0
+  omega2: 0.05
+  omega3: 2.0
+model:
+  _target_: dualgraph.nn.policy.PolicyConfig
+  hidden: 64
+  rounds: 5
+  layers: 2
+  heads: 4
+  encoder: attention
+  concentration: 20.0
+algo:
+  _target_: dualgraph.rl.ppo.PPOConfig
+  n_envs: 16
+  n_steps: 8
+  lr: 0.0003
+  adam_eps: 1.0e-05
+  anneal_lr: false
+  gamma: 1.0
+  gae_lambda: 1.0
+  epochs: 4
+  minibatches: 4
+  clip_coef: 0.2
+  clip_vloss: true
+  norm_adv: true
+  ent_coef: 0.01
+  vf_coef: 0.5
+  pred_coef: 0.5
+  max_grad_norm: 0.5
+  target_kl: 0.05
+  k_candidates: 1
+train:
+  _target_: dualgraph.rl.stages.TrainConfig
+  pretrain_rollouts: 8
+  pretrain_epochs: 20
+  pretrain_lr: 0.001
+  assign_updates: 200
+  joint_updates: 600
+  checkpoint_every: 30
+  validate_seeds: 4
+seed: 0
+split: learn
+topology: learn
+resume: null
+save_to: /tmp/dg_final2_ckpt
+progress: false
+torch_threads: 1
+eval:
+  n_seeds: 20
+  n_tasks:
+  - 2
+  - 4
+  - 6
+  complexity:
+  - 0.25
+  - 0.75
+  mode: greedy
+  k: 4
+  baselines:
+  - greedy
+save_name: default
