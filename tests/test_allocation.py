@@ -317,3 +317,151 @@ def test_kkt_imports_neither_cvxpy_nor_torch_nor_gymnasium():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+# ---------------------------------------------------------------------------------------------- fast paths
+def _paths(monkeypatch, fn):
+    """``fn()`` on the plain-float path (any size) and on the numpy vectorised path."""
+    monkeypatch.setattr(al, "_SMALL_LINKS", 10**6)
+    scalar = fn()
+    monkeypatch.setattr(al, "_SMALL_LINKS", 0)
+    vector = fn()
+    monkeypatch.undo()
+    return scalar, vector
+
+
+def _assert_same_arrays(x: al.AllocationArrays, y: al.AllocationArrays, rtol: float = 1e-12) -> None:
+    """Equal to ``rtol``; rates up to one rounding of ``1 + SNR`` (~2e-16 b; ill-conditioned if SNR << 1)."""
+    assert x.method == y.method and x.messages == y.messages and x.iterations == y.iterations
+    np.testing.assert_array_equal(x.feasible, y.feasible)
+    np.testing.assert_array_equal(x.has_links, y.has_links)
+    for f in ("bandwidth", "power", "base_bandwidth", "base_power", "min_power"):
+        np.testing.assert_allclose(getattr(x, f), getattr(y, f), rtol=rtol, atol=0, err_msg=f)
+    np.testing.assert_allclose(x.rates, y.rates, rtol=rtol, atol=1e-15 * np.max(x.bandwidth, initial=0.0))
+
+
+def _assert_same(x: al.Allocation, y: al.Allocation, rtol: float = 1e-12) -> None:
+    assert list(x.rates) == list(y.rates) and list(x.min_power) == list(y.min_power)
+    assert x.feasible_by_uav == y.feasible_by_uav and x.messages == y.messages and x.method == y.method
+    for f in ("bandwidth", "power", "min_power"):
+        np.testing.assert_allclose(list(getattr(x, f).values()), list(getattr(y, f).values()), rtol=rtol)
+    b_max = max(x.bandwidth.values(), default=0.0)
+    np.testing.assert_allclose(list(x.rates.values()), list(y.rates.values()), rtol=rtol, atol=1e-15 * b_max)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n_uavs=st.integers(1, 10),
+    n_tasks=st.integers(1, 6),
+    keep=st.floats(0.3, 1.0),
+    p_max=st.sampled_from([None, 1e-4, 1e-3]),
+)
+def test_random_scalar_and_vectorised_paths_agree(seed, n_uavs, n_tasks, keep, p_max):
+    """The plain-float path of ``allocate`` (links, loads, solve; no numpy) == the numpy path, to 1e-12."""
+    sc, dec = _instance(seed, n_uavs, n_tasks, keep)
+    if p_max is not None:  # some or all transmitters infeasible
+        sc = _with_p_max(sc, p_max)
+    with pytest.MonkeyPatch.context() as mp:
+        fast, vec = _paths(mp, lambda: allocate(sc, dec))
+    _assert_same(fast, vec)
+    assert fast.method == "kkt" and fast.iterations == 0
+    _check_budgets_and_rates(sc, fast)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n_links=st.integers(1, 60),
+    n_uavs=st.integers(1, 6),
+    nested=st.booleans(),
+)
+def test_random_arrays_scalar_and_vectorised_paths_agree_stressed(seed, n_links, n_uavs, nested):
+    """Gains 1e-3..1e4, budgets 0.01..40 MHz (``u`` up to ~100), power budgets that make some transmitters
+    infeasible: plain floats == joint Newton in numpy == the safeguarded nested search (``nested``), 1e-12,
+    and the optimum has equal marginal power on each transmitter's links."""
+    rng = np.random.default_rng(seed)
+    tx = rng.integers(0, n_uavs, n_links)
+    g = np.exp(rng.uniform(np.log(1e-3), np.log(1e4), n_links))
+    b_max = np.exp(rng.uniform(np.log(0.01), np.log(40.0), n_uavs))
+    p_max = np.exp(rng.uniform(np.log(1e-4), np.log(1e3), n_uavs))
+    loads = np.where(rng.random(n_links) < 0.5, rng.uniform(0, 10, n_links), 0.0)
+    args = (g, tx, b_max, p_max, 0.018, 0.1, loads)
+    with pytest.MonkeyPatch.context() as mp:
+        if nested:
+            mp.setattr(al, "_kkt_joint", lambda *a: None)
+        fast, vec = _paths(mp, lambda: allocate_arrays(*args))
+    _assert_same_arrays(fast, vec)
+    slope = -al.pmin_derivative(fast.base_bandwidth, g, 0.018, 0.1)
+    for i in np.flatnonzero(fast.has_links):
+        np.testing.assert_allclose(slope[tx == i], slope[tx == i][0], rtol=1e-9)
+        assert np.sum(fast.base_bandwidth[tx == i]) == pytest.approx(b_max[i], rel=1e-13)
+
+
+@pytest.mark.parametrize("k", range(len(CASES)))
+def test_golden_on_the_vectorised_path(monkeypatch, k):
+    sc, dec, exp = _case(k)
+    monkeypatch.setattr(al, "_SMALL_LINKS", 0)
+    a = allocate(sc, dec)
+    assert {str(i): v for i, v in a.min_power.items()} == pytest.approx(exp["min_power"], rel=1e-6)
+    assert [r["rate"] for r in a.rates_list()] == pytest.approx([r["rate"] for r in exp["rates"]], rel=1e-6)
+
+
+def test_scalar_path_gives_up_to_the_vectorised_path(monkeypatch):
+    """A transmitter whose plain-float Newton does not converge sends the instance to numpy (same result)."""
+    sc, dec, _ = _case(1)
+    want = allocate(sc, dec)
+    monkeypatch.setattr(al, "_kkt_scalar", lambda *a: None)
+    _assert_same(allocate(sc, dec), want)
+    i, j = al.directed_links(dec).T
+    args = (sc.eq_gain_matrix[i, j], i, sc.uav_array[:, 6], sc.uav_array[:, 5], 0.018, 0.1, np.ones(len(i)))
+    gave_up = allocate_arrays(*args)
+    monkeypatch.undo()
+    _assert_same_arrays(gave_up, allocate_arrays(*args))
+
+
+def test_plain_python_glue_matches_numpy_glue_on_odd_decisions():
+    """Reversed, duplicate and self pairs, numpy integers and data split over a non-retained pair: the
+    plain-Python links and loads equal :func:`directed_links` / :func:`link_loads`; odd indices fall back."""
+    sc, dec = _instance(7, 5, 4, 1.0)
+    (a, b), (c, d) = sc.candidate_pairs[:2]
+    odd = Decision(
+        assign=tuple(np.int64(i) for i in dec.assign),
+        topology=((b, a), (a, b), (c, c), (np.int64(c), np.int64(d))),
+        split=dec.split,
+    )
+    prep = al._prepare(sc, odd)
+    assert prep is not None
+    keys, g, _, _, _, loads, groups, total, kept = prep
+    assert keys == [tuple(r) for r in al.directed_links(odd).tolist()]
+    assert all(type(v) is int for k in keys for v in k)
+    lm = link_loads(sc, odd)
+    np.testing.assert_allclose(loads, [lm[k] for k in keys], rtol=1e-15)
+    assert total == pytest.approx(lm.sum(), rel=1e-15) and kept == pytest.approx(sum(loads), rel=1e-15)
+    assert [grp[0] for grp in groups] == sorted({k[0] for k in keys})
+    got = allocate(sc, odd)
+    assert any("not retained" in m for m in got.messages) == (total - kept > 1e-9 * max(1.0, total))
+    assert all(type(i) is int and type(j) is int for i, j in got.rates)
+    bad = Decision(assign=dec.assign, topology=((0, 9),), split=dec.split)
+    assert al._prepare(sc, bad) is None
+    with pytest.raises(IndexError):
+        allocate(sc, bad)
+    np.testing.assert_array_equal(al._split_matrix(dec, sc.n_uavs), dec.split_matrix(sc.n_uavs))
+
+
+def test_scenario_arrays_are_cached_once():
+    sc, dec, _ = _case(0)
+    allocate(sc, dec)
+    st = sc.__dict__["_allocation_static"]
+    allocate(sc, dec, "kkt", eps=0.0)
+    assert sc.__dict__["_allocation_static"] is st and st.n == sc.n_uavs
+
+
+def test_exact_retries_without_equilibration():
+    """Clarabel's equilibration stalls short of the optimum here ("optimal_inaccurate" at every tolerance);
+    without it the solve is optimal and agrees with kkt (regression: this fell back to kkt)."""
+    sc, dec = _instance(1, 3, 1, 0.75)
+    ex, kkt = allocate(sc, dec, "exact"), allocate(sc, dec)
+    assert ex.method == "exact"
+    assert ex.min_power == pytest.approx(kkt.min_power, rel=1e-6)
+    _check_budgets_and_rates(sc, ex)

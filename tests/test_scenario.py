@@ -20,7 +20,7 @@ from dualgraph.generator import candidate_pairs, n_dag_edges, random_dag
 @given(m=st.integers(1, 50), c=st.floats(0.0, 1.0), seed=st.integers(0, 2**32 - 1))
 def test_dag_exact_edge_count_and_acyclic(m, c, seed):
     edges = random_dag(m, c, np.random.default_rng(seed))
-    expected = math.floor(c * m * (m - 1) / 2 + 0.5)
+    expected = math.floor(c * m * (m - 1) / 2 + 0.5 + 1e-9)
     assert len(edges) == expected
     assert len(set(edges)) == len(edges)
     g = nx.DiGraph()
@@ -37,6 +37,7 @@ def test_dag_edge_count_examples():
     assert n_dag_edges(6, 0.05) == 1
     assert n_dag_edges(6, 1.0) == 15
     assert n_dag_edges(1, 1.0) == 0
+    assert n_dag_edges(36, 0.95) == 599  # 0.95 * 630 = 598.5 (598.4999... in floats) rounds up
     with pytest.raises(ValueError, match="complexity"):
         n_dag_edges(3, 1.5)
 

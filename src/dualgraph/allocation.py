@@ -6,8 +6,10 @@ Per transmitter ``i`` over its retained directed out-links (eq. eqActiveTxLinkSe
 binds it and only decides feasibility (``kkt`` / ``exact`` check it afterwards, ``sca`` keeps it in its LP as
 eq. eqScaSubproblem does). The residual budgets then go to the data-carrying links (eq.
 eqResidualDistribution) and the final rates follow from eq. eqScaCommRate. Methods: ``kkt`` (default; exact
-optimum from stationarity, numpy only, vectorised over all links), ``exact`` (cvxpy + Clarabel, exponential
-cones; verification) and ``sca`` (the paper's SCA, one cached DPP LP for all transmitters).
+optimum from stationarity by a joint Newton iteration, no cvxpy: in plain Python floats up to
+``_SMALL_LINKS`` directed links, where numpy's per-call overhead would dominate, vectorised over all links in
+numpy above; both paths agree to ~1e-13), ``exact`` (cvxpy + Clarabel, exponential cones; verification) and
+``sca`` (the paper's SCA, one cached DPP LP for all transmitters).
 
 Pinned choices: a transmitter without retained out-links has no entry anywhere. An infeasible transmitter
 (optimal ``sum pmin > P_i``) never raises: its powers are scaled down proportionally to ``sum p = P_i``
@@ -18,6 +20,8 @@ optimal ``sum pmin``. Solver failures of ``exact`` / ``sca`` are reported in ``m
 
 from __future__ import annotations
 
+import math
+import operator
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -35,6 +39,7 @@ METHODS = ("kkt", "exact", "sca")
 DEFAULT_EPS = 1e-12
 _OPTIONS = {"kkt": {"eps"}, "exact": {"eps"}, "sca": {"eps", "rho", "max_iter", "tol", "decay"}}
 _Q_SERIES = (1 / 2, -1 / 6, 1 / 24, -1 / 120, 1 / 720, -1 / 5040, 1 / 40320)  # q(u) / u^2 for u < 0.01
+_SMALL_LINKS = 96  # kkt in plain floats up to this many directed links (numpy above: faster there)
 _EXACT_TOLS = (1e-10, 1e-9, 1e-8, 1e-7, 1e-6)  # Clarabel tolerances tried in turn by ``exact``
 _PROBLEMS: OrderedDict[tuple, tuple] = OrderedDict()  # cvxpy problems by (method, n_tx, n_links)
 
@@ -107,9 +112,20 @@ def link_loads(scenario: Scenario, decision: Decision) -> np.ndarray:
     n, m = scenario.n_uavs, scenario.n_tasks
     y = np.zeros((m, n))
     y[np.arange(m), np.asarray(decision.assign, dtype=int)] = 1.0
-    d = y.T @ (decision.split_matrix(n) * scenario.task_array[:, 3][:, None])
+    d = y.T @ (_split_matrix(decision, n) * scenario.task_array[:, 3][:, None])
     np.fill_diagonal(d, 0.0)
     return d
+
+
+def _split_matrix(decision: Decision, n: int) -> np.ndarray:
+    """``decision.split_matrix(n)`` by one ``np.add.at`` (same sums, same order) for integer keys."""
+    rows = decision.split
+    js = np.asarray([j for row in rows for j, _ in row])
+    if js.dtype.kind != "i":  # no entries, or keys that are not integers: numpy's own indexing rules
+        return decision.split_matrix(n)
+    x = np.zeros((len(rows), n))
+    np.add.at(x, ([m for m, row in enumerate(rows) for _ in row], js), [v for row in rows for _, v in row])
+    return x
 
 
 def directed_links(decision: Decision) -> np.ndarray:
@@ -163,16 +179,52 @@ def _stationarity(ell: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return f, dfdl
 
 
+def _kkt_joint(g: np.ndarray, sg: _Segments, n0: float, r_min: float) -> np.ndarray | None:
+    """The optimum of :func:`_kkt_bandwidth` by the joint Newton iteration of :func:`_kkt_scalar`, vectorised.
+
+    The same start, steps and stop (``max |step| <= 1e-9`` over all links) on all transmitters at once, so
+    2-3 evaluations of :func:`_stationarity` instead of ~15 for the nested search. ``None`` if 40 steps do
+    not get there or a value is not finite (then the safeguarded nested search runs).
+    """
+    a = LN2 * r_min
+    c = n0 / g
+    log_c, root = np.log(c), np.sqrt(c)
+    b_seg, n_seg = sg.B[sg.seg], sg.counts[sg.seg]
+    u = (a * sg.sum(root) / sg.B)[sg.seg] / root
+    small = (np.maximum.reduceat(u, sg.starts) < 1.0)[sg.seg]
+    ell = np.log(u) + np.where(small, (a * n_seg / b_seg - u) / 3.0, 0.0)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for _ in range(40):
+            f, dfdl = _stationarity(ell)
+            b, r = a / np.exp(ell), f + log_c
+            w = b / dfdl
+            t = (sg.sum(b) - sg.B + sg.sum(w * r)) / sg.sum(w)
+            step = np.clip((t[sg.seg] - r) / dfdl, -2.0, 2.0)
+            ell = np.minimum(ell + step, 700.0)
+            if np.max(np.abs(step)) <= 1e-9:
+                break
+        else:
+            return None
+        b = a * np.exp(-ell)
+        if not (np.all(np.isfinite(b)) and np.all(b > 0)):  # pragma: no cover - defensive
+            return None
+        return b * (sg.B / sg.sum(b))[sg.seg]
+
+
 def _kkt_bandwidth(g: np.ndarray, sg: _Segments, n0: float, r_min: float) -> tuple[np.ndarray, list[str]]:
     """Exact optimum of ``min sum pmin(b) s.t. sum b = B_i`` from stationarity ``pmin'(b_ij) = -mu_i``.
 
-    Implements the KKT solution of eq. eqPowerLowerBound under the budgets of eq. eqScaSubproblem. Per
-    transmitter, ``t = ln mu_i`` solves ``G(t) = sum_j b_ij(t) - B_i = 0`` (convex, decreasing) by Newton,
+    Implements the KKT solution of eq. eqPowerLowerBound under the budgets of eq. eqScaSubproblem. First by
+    the joint Newton iteration :func:`_kkt_joint`; if that does not converge, by a safeguarded nested search:
+    per transmitter, ``t = ln mu_i`` solves ``G(t) = sum_j b_ij(t) - B_i = 0`` (convex, decreasing) by Newton,
     safeguarded by bisection in ``[min_j t_j, max_j t_j]`` (``t_j``: link j's multiplier at the equal split);
     ``b_ij(t) = ln2 R_min / u`` with ``F(u) = t - ln(N0 / g_bar)`` solved by Newton in ``ln u`` (warm-started
     by the first-order step ``dt / (dF / d ln u)``). Start: ``b_ij ~ sqrt(N0 / g_bar_ij)``, exact for
     ``R_min << b``. All links of all transmitters at once; stops at ``|G| <= 1e-14 B_i`` (``mu`` ~1e-13).
     """
+    b = _kkt_joint(g, sg, n0, r_min)
+    if b is not None:
+        return b, []
     a = LN2 * r_min
     log_c = np.log(n0) - np.log(g)
     b_seg = sg.B[sg.seg]
@@ -214,6 +266,124 @@ def _kkt_bandwidth(g: np.ndarray, sg: _Segments, n0: float, r_min: float) -> tup
     return b * (sg.B / sg.sum(b))[sg.seg], messages
 
 
+# ---------------------------------------------------------------------------------------------- kkt, scalar
+def _kkt_scalar(lc: list[float], root: list[float], budget: float, a: float) -> list[float] | None:
+    """One transmitter's optimum of ``min sum pmin(b) s.t. sum b = B`` in plain floats (>= 2 links).
+
+    The same optimum as :func:`_kkt_bandwidth` (``lc = ln(N0 / g_bar)``, ``root = sqrt(N0 / g_bar)``,
+    ``a = ln2 R_min``), by Newton on the joint system ``F(u_j) + lc_j = t``, ``sum_j a / u_j = B`` in
+    ``(ln u, t)``: eliminating ``t`` gives ``t = (sum b - B + sum w (F + lc)) / sum w`` with
+    ``w = b / (dF / d ln u)`` and the steps ``(t - F - lc) / (dF / d ln u)`` (clipped to +-2). Start: the
+    closed form ``b_j = B root_j / sum root`` (exact for ``R_min << b``) and, when every ``u < 1``, its
+    first-order correction from ``F(u) = 2 ln u - ln 2 + 2u / 3 + O(u^2)``:
+    ``ln u_j += (n a / B - u_j) / 3``; then 2 Newton steps typically reach ``|step| <= 1e-9`` (error
+    ~1e-18). Returns ``None`` after 40 steps without (the caller then uses the vectorised path); overflow
+    raises ``OverflowError``.
+    """
+    exp, log, expm1 = math.exp, math.log, math.expm1
+    c6, c5, c4, c3, c2, c1, c0 = _Q_SERIES[::-1]
+    n = len(lc)
+    k = a * sum(root) / budget
+    ell = [0.0] * n
+    if k < min(root):  # every u < 1
+        shift = n * a / budget
+        for j in range(n):
+            u = k / root[j]
+            ell[j] = log(u) + (shift - u) / 3.0
+    else:
+        for j in range(n):
+            ell[j] = log(k / root[j])
+    rs, ids = [0.0] * n, [0.0] * n  # F + lc and 1 / (dF / d ln u) per link
+    for _ in range(40):
+        sb = sw = swr = 0.0
+        for j in range(n):
+            el = ell[j]
+            u = exp(el)
+            if u < 1e-2:  # q(u) / u^2 by its series, as in _stationarity
+                s = (((((c6 * u + c5) * u + c4) * u + c3) * u + c2) * u + c1) * u + c0
+                r = u + 2.0 * el + log(s) + lc[j]
+            else:
+                s = 1.0 + expm1(-u) / u
+                r = u + el + log(s) + lc[j]
+                s /= u
+            w = a / u  # b, then b / (dF / d ln u)
+            sb += w
+            w *= s
+            sw += w
+            swr += w * r
+            rs[j] = r
+            ids[j] = s
+        t = (sb - budget + swr) / sw
+        big = 0.0
+        for j in range(n):
+            step = (t - rs[j]) * ids[j]
+            if step > 2.0:
+                step = 2.0
+            elif step < -2.0:
+                step = -2.0
+            ell[j] += step
+            if step > big:
+                big = step
+            elif -step > big:
+                big = -step
+        if big <= 1e-9:
+            break
+    else:
+        return None
+    bs = [a * exp(-el) for el in ell]
+    scale = budget / sum(bs)
+    return [b * scale for b in bs]
+
+
+def _allocate_scalar(g, c, lc, root, loads, groups, n0: float, r_min: float, eps: float):
+    """The whole ``kkt`` allocation (:func:`_kkt_bandwidth` then :func:`_finalize`) in plain floats.
+
+    For small instances, where numpy's per-call overhead dominates. Links are sorted by transmitter, with
+    ``g_bar``, ``c = N0 / g_bar``, ``ln c``, ``sqrt c`` and the loads per link; ``groups`` holds
+    ``(tx, start, stop, B, P)`` per transmitter (slices of the link lists). Same formulas (``p = pmin(b)``
+    directly instead of in log space). Returns ``(b_fin, p_fin, rates, b, p, min_power, feasible,
+    messages)`` (lists per link / per group) or ``None`` when an iteration does not converge or a value
+    overflows (the caller then uses the vectorised path).
+    """
+    a = LN2 * r_min
+    log2, expm1, inf = math.log2, math.expm1, math.inf
+    b_fin, p_fin, r_fin, b_all, p_all, mins, oks, messages = [], [], [], [], [], [], [], []
+    try:
+        for tx, s, e, bud, pw in groups:
+            bs = [bud] if e - s == 1 else _kkt_scalar(lc[s:e], root[s:e], bud, a)
+            if bs is None:
+                return None
+            ps = [cj * bj * expm1(a / bj) for cj, bj in zip(c[s:e], bs, strict=True)]
+            total = sum(ps)
+            if not 0.0 < total < inf:
+                return None
+            mins.append(total)
+            oks.append(total <= pw)
+            if total <= pw:
+                b_res, p_res = max(bud - sum(bs), 0.0), max(pw - total, 0.0)
+            else:
+                ps = [pw * (p / total) for p in ps]
+                b_res = p_res = 0.0
+                messages.append(
+                    f"UAV {tx}: infeasible, minimum power {total:.6g} W > p_max {pw:.6g} W; "
+                    f"powers scaled by {pw / total:.3g} (rates below R_min)"
+                )
+            b_all += bs
+            p_all += ps
+            gs, ds = g[s:e], loads[s:e]
+            denom = sum([dj * gj for dj, gj in zip(ds, gs, strict=True) if dj > 0]) + eps
+            for b, p, dj, gj in zip(bs, ps, ds, gs, strict=True):
+                if dj > 0:
+                    share = dj * gj / denom
+                    b, p = b + b_res * share, p + p_res * share
+                b_fin.append(b)
+                p_fin.append(p)
+                r_fin.append(b * log2(1.0 + p * gj / (n0 * b)))
+    except (OverflowError, ZeroDivisionError, ValueError):  # pragma: no cover - extreme inputs
+        return None
+    return b_fin, p_fin, r_fin, b_all, p_all, mins, oks, messages
+
+
 # ---------------------------------------------------------------------------------------------- cvxpy
 def _cached(key: tuple, build):
     if key not in _PROBLEMS:
@@ -253,7 +423,9 @@ def _exact_bandwidth(g: np.ndarray, sg: _Segments, n0: float, r_min: float) -> t
     cone's tangent plane, and ``pmin / (c b_eq) = u e^u + e^u s + (e^u (1 - u) - 1) y``: every entry is O(1)
     and the objective holds only the curvature part, which is normalised per transmitter (separable, so the
     optimum does not move). The optimum is flat when ``R_min << b`` (``b`` is resolved to ~sqrt(tolerance)):
-    Clarabel runs at tolerance 1e-10 and, if that is not "optimal", again at 1e-9 ... 1e-6 (reported).
+    Clarabel runs at tolerance 1e-10 and, if that is not "optimal", again without its equilibration (which
+    can stall short of the optimum: "optimal_inaccurate" at every tolerance, seen on a plain 2-link
+    instance), then at 1e-9 ... 1e-6 with and without it (reported).
     """
     import cvxpy as cp
 
@@ -283,18 +455,19 @@ def _exact_bandwidth(g: np.ndarray, sg: _Segments, n0: float, r_min: float) -> t
     for k, v in {**values, "inc": sg.matrix(), "cap": sg.counts.astype(float)}.items():
         par[k].value = v
     missed: list[str] = []
-    for tol in _EXACT_TOLS:
+    for tol, extra in ((tol, extra) for tol in _EXACT_TOLS for extra in ({}, {"equilibrate_enable": False})):
+        what = f"tolerance {tol:g}" + (" without equilibration" if extra else "")
         try:
             y_opt = _clarabel(
-                problem, y, f"tolerance {tol:g}", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=200
+                problem, y, what, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=200, **extra
             )
             break
         except (cp.error.SolverError, _SolverFailure) as exc:
-            missed.append(str(exc) if isinstance(exc, _SolverFailure) else f"tolerance {tol:g}: {exc}")
+            missed.append(str(exc) if isinstance(exc, _SolverFailure) else f"{what}: {exc}")
     else:
         raise _SolverFailure("; ".join(missed))
     b[multi] = _clean(y_opt * b_eq, sg)
-    return b, ([f"exact: optimal only at tolerance {tol:g} ({'; '.join(missed)})"] if missed else [])
+    return b, ([f"exact: optimal only at {what} ({'; '.join(missed)})"] if missed else [])
 
 
 def _sca_bandwidth(
@@ -406,6 +579,25 @@ def _check_options(method: str, options: dict[str, Any]) -> None:
         )
 
 
+def _arrays_small(g: np.ndarray, d: np.ndarray, sg: _Segments, n0: float, r_min: float, eps: float):
+    """:func:`_allocate_scalar` on links sorted by transmitter, as arrays; ``None`` where it gives up."""
+    gl = g.tolist()
+    c = [n0 / v for v in gl]
+    bounds = [*sg.starts.tolist(), len(gl)]
+    groups = [
+        (i, bounds[k], bounds[k + 1], bud, pw)
+        for k, (i, bud, pw) in enumerate(zip(sg.uav.tolist(), sg.B.tolist(), sg.P.tolist(), strict=True))
+    ]
+    log, sqrt = math.log, math.sqrt
+    out = _allocate_scalar(
+        gl, c, [log(v) for v in c], [sqrt(v) for v in c], d.tolist(), groups, n0, r_min, eps
+    )
+    if out is None:
+        return None
+    *per_link, mins, oks, messages = out
+    return (*(np.array(v) for v in per_link), np.array(mins), np.array(oks, dtype=bool), messages)
+
+
 def allocate_arrays(
     g_bar, tx, b_max, p_max, n0: float, r_min: float, loads, method: str = "kkt", **options: Any
 ) -> AllocationArrays:
@@ -473,6 +665,15 @@ def allocate_arrays(
         except (cp.error.SolverError, _SolverFailure, ArithmeticError, np.linalg.LinAlgError) as exc:
             messages.append(f"{method}: solver failed ({type(exc).__name__}: {exc}); fell back to kkt")
             used, iterations, p_floor, b = "kkt", 0, None, None
+    inv = np.empty(n_links, dtype=int)
+    inv[order] = np.arange(n_links)
+    if b is None and n_links <= _SMALL_LINKS:  # kkt (asked for, or the fallback) in plain floats
+        fast = _arrays_small(gs, ds, sg, n0, r_min, eps)
+        if fast is not None:
+            b_fin, p_fin, r_fin, b, p_base, mp, ok, msgs = fast
+            min_power[sg.uav], feasible[sg.uav], has_links[sg.uav] = mp, ok, True
+            arrays = (b_fin[inv], p_fin[inv], r_fin[inv], b[inv], p_base[inv])
+            return AllocationArrays(*arrays, min_power, feasible, has_links, used, (*messages, *msgs))
     if b is None:
         b, msgs = _kkt_bandwidth(gs, sg, n0, r_min)
         messages += msgs
@@ -488,10 +689,98 @@ def allocate_arrays(
             f"powers scaled by {sg.P[s] / mp[s]:.3g} (rates below R_min)"
         )
     min_power[sg.uav], feasible[sg.uav], has_links[sg.uav] = mp, ok, True
-    inv = np.empty(n_links, dtype=int)
-    inv[order] = np.arange(n_links)
     arrays = (b_fin[inv], p_fin[inv], r_fin[inv], b[inv], p_base[inv])
     return AllocationArrays(*arrays, min_power, feasible, has_links, used, tuple(messages), iterations)
+
+
+class _Static:
+    """Per-scenario plain-float views for the scalar ``kkt`` path (cached on the scenario, see `_static`)."""
+
+    def __init__(self, scenario: Scenario):
+        prm, ua = scenario.params, scenario.uav_array
+        self.n, self.m = scenario.n_uavs, scenario.n_tasks
+        self.n0, self.r_min = float(prm.N0), float(prm.R_min)
+        self.b_max, self.p_max = ua[:, 6].tolist(), ua[:, 5].tolist()
+        self.tx_ok = [
+            0 < b < math.inf and 0 <= p < math.inf for b, p in zip(self.b_max, self.p_max, strict=True)
+        ]
+        self.data = scenario.task_array[:, 3].tolist()
+        finite = [self.n0, self.r_min, *self.data]
+        self.usable = self.n0 > 0 and self.r_min > 0 and all(-math.inf < v < math.inf for v in finite)
+        self.g = scenario.eq_gain_matrix.tolist()
+        # per candidate link (g_bar > 0, finite): N0 / g_bar, its log and square root; None elsewhere
+        self.c = [[self.n0 / v if 0 < v < math.inf else None for v in row] for row in self.g]
+        self.lc = [[None if v is None else math.log(v) for v in row] for row in self.c]
+        self.root = [[None if v is None else math.sqrt(v) for v in row] for row in self.c]
+
+
+def _static(scenario: Scenario) -> _Static:
+    st = scenario.__dict__.get("_allocation_static")
+    if st is None:
+        st = _Static(scenario)
+        scenario.__dict__["_allocation_static"] = st  # same mechanism as functools.cached_property
+    return st
+
+
+def _prepare(scenario: Scenario, decision: Decision) -> tuple | None:
+    """Directed links (eq. eqActiveTxLinkSet) and their loads (eq. eqLinkDataAmount) in plain Python.
+
+    The same values as :func:`directed_links` / :func:`link_loads` from the decision's tuples, without numpy.
+    Returns ``(links, g, c, lc, root, loads, groups, total, kept)``: links sorted, their ``g_bar``,
+    ``N0 / g_bar``, its log and square root, loads, ``(tx, start, stop, B, P)`` per transmitter, the data sent
+    over all (also non-retained) pairs and over the retained links; or ``None`` for anything unusual
+    (indices out of range or not integers, non-candidate links, negative or non-finite loads, budgets or
+    parameters): the numpy path then handles it and raises the errors.
+    """
+    st = _static(scenario)
+    n, index, inf = st.n, operator.index, math.inf
+    if not st.usable or len(decision.assign) != st.m or len(decision.split) != st.m:
+        return None
+    try:
+        pairs = set()
+        for i, j in decision.topology:
+            i, j = index(i), index(j)
+            if not (0 <= i < n and 0 <= j < n):
+                return None
+            if i != j:
+                pairs.add((i, j))
+                pairs.add((j, i))
+        sent: dict[tuple[int, int], float] = {}
+        total = 0.0
+        for i, row, lm in zip(decision.assign, decision.split, st.data, strict=True):
+            i = index(i)
+            if not 0 <= i < n:
+                return None
+            for j, x in row:
+                j = index(j)
+                if not (0 <= j < n and -inf < x < inf):
+                    return None
+                if j != i:
+                    v = x * lm
+                    sent[i, j] = sent.get((i, j), 0.0) + v
+                    total += v
+    except (TypeError, ValueError):
+        return None
+    links = sorted(pairs)
+    g, c, lc, root, loads, groups = [], [], [], [], [], []
+    kept, start, last = 0.0, 0, -1
+    for k, (i, j) in enumerate(links):
+        cij, d = st.c[i][j], sent.get((i, j), 0.0)
+        if cij is None or not 0 <= d < inf or not st.tx_ok[i]:
+            return None
+        if i != last:
+            if last >= 0:
+                groups.append((last, start, k, st.b_max[last], st.p_max[last]))
+            start, last = k, i
+        g.append(st.g[i][j])
+        c.append(cij)
+        lc.append(st.lc[i][j])
+        root.append(st.root[i][j])
+        loads.append(d)
+        kept += d
+    if last >= 0:
+        groups.append((last, start, len(links), st.b_max[last], st.p_max[last]))
+    return links, g, c, lc, root, loads, groups, total, kept
 
 
 def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **options: Any) -> Allocation:
@@ -510,21 +799,39 @@ def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **opti
         ValueError: unknown ``method`` / option, or a retained link that is not a candidate link.
     """
     _check_options(method, options)
-    links = directed_links(decision)
-    i, j = links[:, 0], links[:, 1]
-    g = scenario.eq_gain_matrix[i, j]
-    if np.any(g <= 0):
-        k = int(np.argmax(g <= 0))
-        raise ValueError(f"decision.topology: ({i[k]}, {j[k]}) is not a candidate link (g_bar = 0)")
-    load_matrix = link_loads(scenario, decision)
-    loads = load_matrix[i, j]
+    prep = _prepare(scenario, decision) if 2 * len(decision.topology) <= _SMALL_LINKS else None
+    if prep is None:  # large or unusual input: the numpy path (which also raises the errors)
+        links = directed_links(decision)
+        i, j = links[:, 0], links[:, 1]
+        g = scenario.eq_gain_matrix[i, j]
+        if np.any(g <= 0):
+            k = int(np.argmax(g <= 0))
+            raise ValueError(f"decision.topology: ({i[k]}, {j[k]}) is not a candidate link (g_bar = 0)")
+        load_matrix = link_loads(scenario, decision)
+        loads = load_matrix[i, j]
+        total, kept = float(load_matrix.sum()), float(loads.sum())
+        keys, tx = list(zip(i.tolist(), j.tolist(), strict=True)), i
+    else:
+        keys, g, c, lc, root, loads, groups, total, kept = prep
+        if method == "kkt" and len(keys) <= _SMALL_LINKS:
+            st, eps = _static(scenario), options.get("eps", DEFAULT_EPS)
+            if isinstance(eps, (int, float)) and eps >= 0:
+                out = _allocate_scalar(g, c, lc, root, loads, groups, st.n0, st.r_min, float(eps))
+                if out is not None:
+                    b_fin, p_fin, r_fin, _, _, mins, oks, messages = out
+                    txs = [grp[0] for grp in groups]
+                    return Allocation(
+                        rates=dict(zip(keys, r_fin, strict=True)),
+                        bandwidth=dict(zip(keys, b_fin, strict=True)),
+                        power=dict(zip(keys, p_fin, strict=True)),
+                        min_power=dict(zip(txs, mins, strict=True)),
+                        feasible_by_uav=dict(zip(txs, oks, strict=True)),
+                        method="kkt",
+                        messages=(*messages, *_stray(total, kept)),
+                    )
+        tx = np.array([k[0] for k in keys], dtype=int)
     ua, prm = scenario.uav_array, scenario.params
-    raw = allocate_arrays(g, i, ua[:, 6], ua[:, 5], prm.N0, prm.R_min, loads, method, **options)
-    messages = raw.messages
-    stray = float(load_matrix.sum() - loads.sum())
-    if stray > 1e-9 * max(1.0, float(load_matrix.sum())):
-        messages += (f"decision: {stray:.6g} Mbit split over links that are not retained (ignored)",)
-    keys = list(zip(i.tolist(), j.tolist(), strict=True))
+    raw = allocate_arrays(g, tx, ua[:, 6], ua[:, 5], prm.N0, prm.R_min, loads, method, **options)
     active = np.flatnonzero(raw.has_links).tolist()
     return Allocation(
         rates=dict(zip(keys, raw.rates.tolist(), strict=True)),
@@ -533,6 +840,14 @@ def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **opti
         min_power={k: float(raw.min_power[k]) for k in active},
         feasible_by_uav={k: bool(raw.feasible[k]) for k in active},
         method=raw.method,
-        messages=messages,
+        messages=(*raw.messages, *_stray(total, kept)),
         iterations=raw.iterations,
     )
+
+
+def _stray(total: float, kept: float) -> tuple[str, ...]:
+    """The message on data split over pairs that are not retained links (``total`` vs ``kept`` Mbit)."""
+    stray = total - kept
+    if stray > 1e-9 * max(1.0, total):
+        return (f"decision: {stray:.6g} Mbit split over links that are not retained (ignored)",)
+    return ()

@@ -43,11 +43,13 @@ class ScenarioConfig:
 
 
 def n_dag_edges(n_tasks: int, complexity: float) -> int:
-    """Implements eq. eqTaskComplexity inverted: ``round(C * M (M - 1) / 2)`` edges, rounding half up."""
+    """Implements eq. eqTaskComplexity inverted: ``round(C * M (M - 1) / 2)`` edges, rounding half up
+    (within 1e-9)."""
     if not 0.0 <= complexity <= 1.0:
         raise ValueError(f"complexity: must be in [0, 1], got {complexity!r}")
     pairs = n_tasks * (n_tasks - 1) // 2
-    return min(pairs, int(math.floor(complexity * pairs + 0.5)))
+    # 1e-9 absorbs float error in C * P (0.95 * 630 = 598.4999...): the intended half rounds up
+    return min(pairs, int(math.floor(complexity * pairs + 0.5 + 1e-9)))
 
 
 def random_dag(n_tasks: int, complexity: float, rng: np.random.Generator) -> tuple[tuple[int, int], ...]:
