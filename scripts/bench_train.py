@@ -58,15 +58,16 @@ def main() -> None:
     env = UAVTaskAllocationEnv(n_uavs=5, n_tasks=6)
     obs, _ = env.reset(seed=0)
     gen = torch.Generator().manual_seed(0)
-    print(f"{'batch':>6}{'greedy':>10}{'sample K=1':>12}{'sample K=4':>12}")
+    print(f"{'batch':>6}{'greedy K=1':>12}{'greedy K=4':>12}{'sample K=1':>12}{'sample K=4':>12}")
     for b in (1, 64):
         g = obs_to_batch({k: np.stack([v] * b) for k, v in obs.items()})
         row = [
-            median_time(lambda g=g: pol.act(g, mode="greedy", generator=gen)),
+            median_time(lambda g=g: pol.act(g, mode="greedy", k=1, generator=gen)),
+            median_time(lambda g=g: pol.act(g, mode="greedy", k=4, generator=gen)),
             median_time(lambda g=g: pol.act(g, mode="sample", k=1, generator=gen)),
             median_time(lambda g=g: pol.act(g, mode="sample", k=4, generator=gen)),
         ]
-        print(f"{b:>6}" + "".join(f"{1e3 * t / b:>11.3f} " for t in row))
+        print(f"{b:>6}" + "".join(f"{1e3 * t / b:>12.3f}" for t in row))
 
 
 if __name__ == "__main__":
