@@ -18,8 +18,8 @@ scenario:
   formation: line           # random (uniform in the area) | line (take-off line along the bottom edge)
   spacing: 10.0             # m between UAVs of the line
 
-# Decision: a dualgraph.baselines method (greedy | nearest | resource | random | heft | oracle) when that module
-# is importable, else the built-in nearest-UAV assignment with mean split. A trained policy is not wired yet.
+# Decision: the trained policy when `checkpoint` is set (e.g. checkpoints/default.pt; its greedy decision),
+# else the dualgraph.baselines method (greedy | nearest | resource | random | heft | oracle).
 method: greedy
 checkpoint: null
 allocator: kkt              # kkt | exact | sca

@@ -30,7 +30,7 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from dualgraph.decision import Decision, mean_split_decision  # noqa: E402
+from dualgraph.decision import Decision  # noqa: E402
 from dualgraph.execution import Execution, execute  # noqa: E402
 from dualgraph.language import TaskGraph, build_scenario, text_to_graph  # noqa: E402
 from dualgraph.scenario import Scenario  # noqa: E402
@@ -39,22 +39,16 @@ from dualgraph.timeline import Outcome  # noqa: E402
 
 
 def decide(scenario: Scenario, method: str, checkpoint: str | None) -> tuple[Decision, str]:
-    """The decision and a label saying where it came from."""
+    """The decision and a label saying where it came from: the trained policy when ``checkpoint`` is given
+    (greedy decision, K = 1), else the baseline ``method`` (Greedy by default)."""
     if checkpoint is not None:
-        raise NotImplementedError(
-            f"checkpoint={checkpoint!r}: executing a trained policy is not available yet"
-        )
-    try:
-        from dualgraph import baselines
-    except ImportError:
-        baselines = None
-    if baselines is not None and hasattr(baselines, "make_method"):
-        return baselines.make_method(method).decide(scenario), f"dualgraph.baselines:{method}"
-    if baselines is not None and hasattr(baselines, "greedy_decision"):
-        return baselines.greedy_decision(scenario), "dualgraph.baselines.greedy_decision"
-    pos, centers = scenario.uav_array[:, :2], scenario.task_array[:, :2]
-    assign = np.linalg.norm(centers[:, None] - pos[None], axis=-1).argmin(axis=1)
-    return mean_split_decision(scenario, assign), "fallback: nearest UAV, mean split"
+        from dualgraph.nn.method import PolicyMethod  # torch only when a policy is asked for
+
+        policy = PolicyMethod.from_checkpoint(checkpoint, mode="greedy", k=1)
+        return policy.decide(scenario), f"policy {checkpoint}"
+    from dualgraph.baselines import make_method
+
+    return make_method(method).decide(scenario), f"dualgraph.baselines:{method}"
 
 
 def report(

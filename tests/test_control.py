@@ -253,3 +253,25 @@ def test_nl2exec_script_smoke(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "kinematic" in res.stdout and "makespan" in res.stdout
     assert {"trajectories.png", "gantt.png", "execution.json"} <= {p.name for p in tmp_path.iterdir()}
+
+
+def test_nl2exec_with_trained_policy(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    res = subprocess.run(
+        [
+            sys.executable,
+            str(root / "scripts" / "nl2exec.py"),
+            f"hydra.run.dir={tmp_path}",
+            f"checkpoint={root / 'checkpoints' / 'default.pt'}",
+            "text='A at (10, 10); then B at (60, 70); C at (20, 80) after A'",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "decision (policy" in res.stdout and "kinematic" in res.stdout
