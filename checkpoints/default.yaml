@@ -52,7 +52,7 @@ seed: 0
 split: learn
 topology: learn
 resume: null
-save_to: /tmp/dg_final2_ckpt
+save_to: checkpoints
 progress: false
 torch_threads: 1
 eval:

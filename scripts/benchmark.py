@@ -13,7 +13,6 @@ in :mod:`dualgraph.experiments` and this file is the Hydra glue.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 import warnings
@@ -204,7 +203,6 @@ def main(cfg: DictConfig) -> None:
         overrides=list(hc.overrides.task),
         choices=dict(hc.runtime.choices),
         argv=sys.argv,
-        cwd=os.getcwd(),
     )
     print(f"{cfg.bench.name}/{job}: done in {time.perf_counter() - t0:.1f} s -> {out}")
 

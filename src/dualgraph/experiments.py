@@ -312,7 +312,9 @@ def train_or_load(
             os.replace(d / "final.pt.part", final)
         timing = json.loads((d / "timing.json").read_text()) if (d / "timing.json").exists() else {}
     policy = DualGraphPolicy.from_checkpoint(str(final))
-    return policy, {"trained": trained, "train_seconds": timing.get("train_seconds"), "model_dir": str(d)}
+    # relative to the working directory when below it: no machine paths in results
+    rel = os.path.relpath(d) if not os.path.relpath(d).startswith("..") else str(d)
+    return policy, {"trained": trained, "train_seconds": timing.get("train_seconds"), "model_dir": rel}
 
 
 # ---------------------------------------------------------------------------------------------- prediction
