@@ -6,3 +6,4 @@ layers: 2
 heads: 4
 encoder: attention
 concentration: 20.0
+topology_bias: 0.0   # initial topology logit; 2.0 starts stage 3 keeping ~88 % of candidate links

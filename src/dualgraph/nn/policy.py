@@ -46,6 +46,7 @@ class PolicyConfig:
     topology: str = "learn"
     split: str = "learn"
     concentration: float = 20.0
+    topology_bias: float = 0.0  # initial logit of the topology head (2.0: keep ~88 % of candidate links)
 
 
 def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> GraphBatch:
@@ -150,6 +151,7 @@ class DualGraphPolicy(nn.Module):
         self.value_head = mlp(d, d, 1)
         self.predictor = CompletionPredictor(d)
         nn.init.orthogonal_(self.value_head[-1].weight, 1.0)
+        nn.init.constant_(self.topology_head.phi[-1].bias, cfg.topology_bias)
 
     # ------------------------------------------------------------------ pieces
     def encode(self, g: GraphBatch) -> Encoded:
