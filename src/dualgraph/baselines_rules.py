@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dualgraph.decision import Decision
+from dualgraph.decision import Decision, pending_loads
 
 if TYPE_CHECKING:
     from dualgraph.scenario import Scenario
@@ -283,10 +283,7 @@ def pending_rates(
     """``allocate`` on the loads of the ``active`` tasks only (the others are made local: no link data)."""
     from dualgraph.allocation import allocate
 
-    act = set(active)
-    split = tuple(row if m in act else ((decision.assign[m], 1.0),) for m, row in enumerate(decision.split))
-    loads = Decision(assign=decision.assign, topology=decision.topology, split=split)
-    return dict(allocate(scenario, loads, method=allocator).rates)
+    return dict(allocate(scenario, pending_loads(decision, active), method=allocator).rates)
 
 
 def objective(outcome: Any, w_success: float = 1.0, w_time: float = 0.05) -> float:

@@ -142,6 +142,16 @@ class Decision:
                 raise ValidationError(f"split[{m}]", f"fractions must sum to 1, got {total!r}")
 
 
+def pending_loads(decision: Decision, pending) -> Decision:
+    """The decision the allocator sees at an epoch (DESIGN.md §5): tasks not in ``pending`` get a local split
+    row ``((i, 1.0),)``, so only the pending tasks load the links."""
+    keep = set(pending)
+    if len(keep) == len(decision.split):
+        return decision
+    split = tuple(row if m in keep else ((decision.assign[m], 1.0),) for m, row in enumerate(decision.split))
+    return Decision(assign=decision.assign, topology=decision.topology, split=split)
+
+
 def local_decision(
     scenario: Scenario, assign, topology: tuple[tuple[int, int], ...] | None = None
 ) -> Decision:

@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dualgraph.allocation import allocate
-from dualgraph.decision import Decision
+from dualgraph.decision import Decision, pending_loads
 from dualgraph.env_obs import (
     algebraic_connectivity,
     build_observation,
@@ -251,8 +251,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
             return decision
         pending = set(tl.unstarted)
         assign = tuple(a if m in pending else tl.assign[m] for m, a in enumerate(decision.assign))
-        split = tuple(row if m in pending else ((assign[m], 1.0),) for m, row in enumerate(decision.split))
-        return Decision(assign=assign, topology=decision.topology, split=split)
+        return pending_loads(Decision(assign, decision.topology, decision.split), pending)
 
     def _execute(self, decision: Decision, masked: dict[str, tuple]):
         tl, sc = self.timeline, self.scenario

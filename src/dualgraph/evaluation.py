@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from dualgraph.baselines import METHOD_NAMES, Method, make_method, objective
-from dualgraph.decision import Decision
+from dualgraph.decision import Decision, pending_loads
 from dualgraph.errors import ValidationError, require_mapping
 from dualgraph.generator import generate_scenario
 from dualgraph.scenario import Scenario
@@ -210,7 +210,7 @@ def run_episode(
         dec = method.decide(u.scenario, tl)
         times.append(time.perf_counter() - t0)
         plans.append(_pending_plan(dec, pending))
-        alloc = allocate(u.scenario, _loads_decision(dec, pending), method=u.allocator)
+        alloc = allocate(u.scenario, pending_loads(dec, pending), method=u.allocator)
         utils.append(utilisation(u.scenario, alloc))
         _, r, done, _, info = env.step(u.decision_to_action(dec))
         reward += r
@@ -218,13 +218,6 @@ def run_episode(
     n_inf = info["n_infeasible_allocations"]
     rec = u.reconfigure
     return _record(label, seed, sc, complexity, rec, out, utils, plans, n_inf, reward, times, w1, w2)
-
-
-def _loads_decision(dec: Decision, pending: Sequence[int]) -> Decision:
-    """The env's allocation decision: started tasks local (no link loads)."""
-    act = set(pending)
-    split = tuple(row if m in act else ((dec.assign[m], 1.0),) for m, row in enumerate(dec.split))
-    return Decision(assign=dec.assign, topology=dec.topology, split=split)
 
 
 def _as_list(v: Any) -> list:

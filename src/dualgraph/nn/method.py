@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from dualgraph.baselines import Method
-from dualgraph.decision import Decision
+from dualgraph.decision import Decision, pending_loads
 from dualgraph.env_obs import build_observation, obs_static
 from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch
 from dualgraph.scenario import Scenario
@@ -95,16 +95,10 @@ class PolicyMethod(Method):
         with torch.no_grad():
             cands, _, _ = self.policy.candidates(g, self.policy.encode(g), self.mode, self.k, self.gen)
         best, best_key = None, None
-        pending = set(tl.unstarted)
         for q in range(self.k):
             dec = actions_to_decision(cands.index(slice(q, q + 1)), scenario, timeline)
-            loads = Decision(
-                dec.assign,
-                dec.topology,
-                tuple(row if m in pending else ((dec.assign[m], 1.0),) for m, row in enumerate(dec.split)),
-            )
             twin = tl.fork()
-            twin.apply(dec.assign, dec.split, allocate(scenario, loads).rates)
+            twin.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, tl.unstarted)).rates)
             twin.run()
             out = twin.outcome()
             key = (objective(out, *self.omega), -out.makespan)
