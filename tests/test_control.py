@@ -233,45 +233,29 @@ def test_physical_model_imports_without_torch():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_nl2exec_script_smoke(tmp_path):
+def _run_nl2exec(tmp_path, *overrides: str):
     import subprocess
     import sys
     from pathlib import Path
 
     script = Path(__file__).parents[1] / "scripts" / "nl2exec.py"
-    res = subprocess.run(
-        [
-            sys.executable,
-            str(script),
-            f"hydra.run.dir={tmp_path}",
-            "text='A at (10, 10); then B at (60, 70)'",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    cmd = [sys.executable, str(script), f"hydra.run.dir={tmp_path}", *overrides]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
-    assert "kinematic" in res.stdout and "makespan" in res.stdout
+    return res.stdout
+
+
+def test_nl2exec_script_smoke(tmp_path):
+    out = _run_nl2exec(tmp_path, "text='A at (10, 10); then B at (60, 70)'")
+    assert "kinematic" in out and "makespan" in out
     assert {"trajectories.png", "gantt.png", "execution.json"} <= {p.name for p in tmp_path.iterdir()}
 
 
 def test_nl2exec_with_trained_policy(tmp_path):
-    import subprocess
-    import sys
     from pathlib import Path
 
-    root = Path(__file__).parents[1]
-    res = subprocess.run(
-        [
-            sys.executable,
-            str(root / "scripts" / "nl2exec.py"),
-            f"hydra.run.dir={tmp_path}",
-            f"checkpoint={root / 'checkpoints' / 'default.pt'}",
-            "text='A at (10, 10); then B at (60, 70); C at (20, 80) after A'",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
+    ckpt = Path(__file__).parents[1] / "checkpoints" / "default.pt"
+    out = _run_nl2exec(
+        tmp_path, f"checkpoint={ckpt}", "text='A at (10, 10); then B at (60, 70); C at (20, 80) after A'"
     )
-    assert res.returncode == 0, res.stderr
-    assert "decision (policy" in res.stdout and "kinematic" in res.stdout
+    assert "decision (policy" in out and "kinematic" in out
