@@ -147,9 +147,9 @@ def main(cfg: DictConfig) -> None:
         clear_job,
         is_finished,
         job_name,
-        merge_experiment,
         write_metadata,
     )
+    from dualgraph.merging import merge_experiment
 
     quiet_schema_warning()
     if "bench" not in cfg or OmegaConf.is_missing(cfg.bench, "name"):

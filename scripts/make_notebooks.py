@@ -26,7 +26,7 @@ from pathlib import Path
 from IPython.display import Markdown, display
 
 from dualgraph import plotting
-from dualgraph.experiments import read_rows
+from dualgraph.merging import read_rows
 
 # Results root: $DUALGRAPH_RESULTS, default results/ (relative to the repository root or to notebooks/).
 RESULTS = Path(os.environ.get("DUALGRAPH_RESULTS", "results"))

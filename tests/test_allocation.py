@@ -15,7 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dualgraph import allocation as al
+from dualgraph import allocation_cvx as alc
+from dualgraph import allocation_kkt as alk
 from dualgraph.allocation import allocate, allocate_arrays, link_loads
+from dualgraph.channel import pmin_derivative
 from dualgraph.decision import Decision, mean_split_decision
 from dualgraph.generator import generate_scenario
 from dualgraph.scenario import UAV, Link, Params, Scenario, Task
@@ -194,7 +197,7 @@ def test_random_arrays_kkt_vs_exact_stressed(seed, n_links, n_uavs):
         assert np.all(np.bincount(tx, a.bandwidth, n_uavs) <= b_max + 1e-9)
         assert np.all(np.isfinite(a.rates)) and np.all(a.rates[a.feasible[tx]] >= 0.1 - 1e-9)
     # the kkt optimum: equal marginal power -pmin'(b) on the links of each transmitter
-    slope = -al.pmin_derivative(kkt.base_bandwidth, g, 0.018, 0.1)
+    slope = -pmin_derivative(kkt.base_bandwidth, g, 0.018, 0.1)
     for i in np.flatnonzero(h):
         np.testing.assert_allclose(slope[tx == i], slope[tx == i][0], rtol=1e-9)
 
@@ -285,10 +288,10 @@ def test_sca_problem_is_dpp_and_cached():
     sc, dec, _ = _case(3)
     a = allocate(sc, dec, "sca")
     n_tx, n_links = len(a.min_power), len(a.rates)
-    problem = al._PROBLEMS[("sca", n_tx, n_links)][0]
+    problem = alc.PROBLEMS[("sca", n_tx, n_links)][0]
     assert problem.is_dpp()
     allocate(sc, dec, "sca", max_iter=3)
-    assert al._PROBLEMS[("sca", n_tx, n_links)][0] is problem
+    assert alc.PROBLEMS[("sca", n_tx, n_links)][0] is problem
 
 
 def test_sca_options():
@@ -389,10 +392,10 @@ def test_random_arrays_scalar_and_vectorised_paths_agree_stressed(seed, n_links,
     args = (g, tx, b_max, p_max, 0.018, 0.1, loads)
     with pytest.MonkeyPatch.context() as mp:
         if nested:
-            mp.setattr(al, "_kkt_joint", lambda *a: None)
+            mp.setattr(alk, "kkt_joint", lambda *a: None)
         fast, vec = _paths(mp, lambda: allocate_arrays(*args))
     _assert_same_arrays(fast, vec)
-    slope = -al.pmin_derivative(fast.base_bandwidth, g, 0.018, 0.1)
+    slope = -pmin_derivative(fast.base_bandwidth, g, 0.018, 0.1)
     for i in np.flatnonzero(fast.has_links):
         np.testing.assert_allclose(slope[tx == i], slope[tx == i][0], rtol=1e-9)
         assert np.sum(fast.base_bandwidth[tx == i]) == pytest.approx(b_max[i], rel=1e-13)
@@ -411,7 +414,7 @@ def test_scalar_path_gives_up_to_the_vectorised_path(monkeypatch):
     """A transmitter whose plain-float Newton does not converge sends the instance to numpy (same result)."""
     sc, dec, _ = _case(1)
     want = allocate(sc, dec)
-    monkeypatch.setattr(al, "_kkt_scalar", lambda *a: None)
+    monkeypatch.setattr(alk, "kkt_scalar", lambda *a: None)
     _assert_same(allocate(sc, dec), want)
     i, j = al.directed_links(dec).T
     args = (sc.eq_gain_matrix[i, j], i, sc.uav_array[:, 6], sc.uav_array[:, 5], 0.018, 0.1, np.ones(len(i)))

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from dualgraph import experiments as ex
+from dualgraph import merging as mg
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "configs" / "experiment").glob("*.yaml") if p.stem != "base")
@@ -141,7 +142,7 @@ def test_oracle_gap_and_accuracy_summary():
         {**base, "method": "Greedy", "seed": 1, "makespan": 11.0, "n_success": 3},
         {**base, "method": "Greedy", "seed": 2, "makespan": 24.0, "n_success": 1},
     ]
-    (gap,) = ex.oracle_gap(eps)
+    (gap,) = mg.oracle_gap(eps)
     assert gap["method"] == "Greedy" and gap["n"] == 2
     assert math.isclose(gap["makespan_gap_mean"], 0.15) and gap["success_diff_mean"] == -0.5
     rows = [{**base, "variant": "p", "method": "P", "epoch": e, "rel_error": r}
@@ -182,7 +183,7 @@ def test_joblib_sweep_writes_jobs_with_metadata(results):
                 meta["versions"]["torch"] and "commit" in meta["git"] and meta["choices"]["train"] == "quick"
             )
             assert (d / "episodes.csv").exists() and (d / "curve.csv").exists()
-            assert len(ex.read_rows(d / "episodes.csv")) == 2 * 3  # 2 seeds x 3 cells
+            assert len(mg.read_rows(d / "episodes.csv")) == 2 * 3  # 2 seeds x 3 cells
     assert (results / "prediction_accuracy" / "proposed-s0" / "prediction.csv").exists()
     models = sorted((results.parent / "models").iterdir())
     assert len(models) == 2 and all((m / "final.pt").exists() for m in models)  # shared by the experiments
@@ -197,7 +198,7 @@ def test_submitit_local_sweep_runs_baselines_and_reuses_policies(results):
     assert ex.is_finished(c / "greedy-s0") and ex.is_finished(c / "oracle-s0")
     meta = json.loads((c / "no_reconf-s0" / "metadata.json").read_text())
     assert meta["reconfigure"] is False and meta["trained"] is False  # the proposed policy, from the store
-    assert {r["reconfigure"] for r in ex.read_rows(c / "no_reconf-s0" / "episodes.csv")} == {"False"}
+    assert {r["reconfigure"] for r in mg.read_rows(c / "no_reconf-s0" / "episodes.csv")} == {"False"}
 
 
 def test_rerun_skips_finished_jobs_and_force_reruns(results, tmp_path):
@@ -215,16 +216,16 @@ def test_rerun_skips_finished_jobs_and_force_reruns(results, tmp_path):
 
 def test_aggregate_merges_jobs(results, tmp_path):
     bench("aggregate=true", "experiment=completion", f"results_dir={results}", f"hydra.run.dir={tmp_path}")
-    rows = ex.read_rows(results / "completion" / "summary.csv")
+    rows = mg.read_rows(results / "completion" / "summary.csv")
     by = {(r["method"], r["n_tasks"], r["complexity"]): r for r in rows}
     prop = by[("Proposed", 3, 0.5)]
     assert prop["n"] == 4 and prop["n_train_seeds"] == 2  # 2 test seeds x 2 training seeds
     assert prop["makespan_lo"] <= prop["makespan_mean"] <= prop["makespan_hi"]
     assert {"Greedy", "Oracle", "No reconfiguration"} <= {r["method"] for r in rows}
     assert (results / "completion" / "table.md").read_text().startswith("| method |")
-    assert ex.read_rows(results / "completion" / "oracle_gap.csv")
-    written = ex.merge_experiment(results / "reward_convergence")
-    curves = ex.read_rows(written["curve_summary.csv"])
+    assert mg.read_rows(results / "completion" / "oracle_gap.csv")
+    written = mg.merge_experiment(results / "reward_convergence")
+    curves = mg.read_rows(written["curve_summary.csv"])
     assert curves and all(r["n"] == 2 for r in curves if r["stage"] != "pretrain")
 
 
@@ -251,7 +252,7 @@ def test_notebooks_execute(results, monkeypatch):
     import nbformat
     from nbclient import NotebookClient
 
-    ex.merge_experiment(results / "task_graphs")
+    mg.merge_experiment(results / "task_graphs")
     monkeypatch.setenv("DUALGRAPH_RESULTS", str(results))
     paths = sorted((ROOT / "notebooks").glob("*.ipynb"))
     assert {p.stem for p in paths} == set(EXPERIMENTS)
