@@ -455,9 +455,9 @@ def test_plain_python_glue_matches_numpy_glue_on_odd_decisions():
 def test_scenario_arrays_are_cached_once():
     sc, dec, _ = _case(0)
     allocate(sc, dec)
-    st = sc.__dict__["_allocation_static"]
+    st = sc.__dict__["_memo"]["allocation"]
     allocate(sc, dec, "kkt", eps=0.0)
-    assert sc.__dict__["_allocation_static"] is st and st.n == sc.n_uavs
+    assert sc.__dict__["_memo"]["allocation"] is st and st.n == sc.n_uavs
 
 
 def test_exact_retries_without_equilibration():

@@ -285,7 +285,7 @@ def allocate_arrays(
 
 
 class _Static:
-    """Per-scenario plain-float views for the scalar ``kkt`` path (cached on the scenario, see `_static`)."""
+    """Per-scenario plain-float views for the scalar ``kkt`` path (kept by `Scenario.memo`)."""
 
     def __init__(self, scenario: Scenario):
         prm, ua = scenario.params, scenario.uav_array
@@ -305,14 +305,6 @@ class _Static:
         self.root = [[None if v is None else math.sqrt(v) for v in row] for row in self.c]
 
 
-def _static(scenario: Scenario) -> _Static:
-    st = scenario.__dict__.get("_allocation_static")
-    if st is None:
-        st = _Static(scenario)
-        scenario.__dict__["_allocation_static"] = st  # same mechanism as functools.cached_property
-    return st
-
-
 def _prepare(scenario: Scenario, decision: Decision) -> tuple | None:
     """Directed links (eq. eqActiveTxLinkSet) and their loads (eq. eqLinkDataAmount) in plain Python.
 
@@ -323,7 +315,7 @@ def _prepare(scenario: Scenario, decision: Decision) -> tuple | None:
     (indices out of range or not integers, non-candidate links, negative or non-finite loads, budgets or
     parameters): the numpy path then handles it and raises the errors.
     """
-    st = _static(scenario)
+    st = scenario.memo("allocation", _Static)
     n, index, inf = st.n, operator.index, math.inf
     if not st.usable or len(decision.assign) != st.m or len(decision.split) != st.m:
         return None
@@ -405,7 +397,7 @@ def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **opti
     else:
         keys, g, c, lc, root, loads, groups, total, kept = prep
         if method == "kkt" and len(keys) <= _SMALL_LINKS:
-            st, eps = _static(scenario), options.get("eps", DEFAULT_EPS)
+            st, eps = scenario.memo("allocation", _Static), options.get("eps", DEFAULT_EPS)
             if isinstance(eps, (int, float)) and eps >= 0:
                 out = allocate_scalar(g, c, lc, root, loads, groups, st.n0, st.r_min, float(eps))
                 if out is not None:

@@ -175,12 +175,7 @@ class ObsStatic:
 
 def obs_static(scenario: Scenario, max_tasks: int, max_uavs: int) -> ObsStatic:
     """The cached :class:`ObsStatic` of ``scenario`` for these padded sizes."""
-    cache = scenario.__dict__.setdefault("_env_obs_static", {})  # same mechanism as functools.cached_property
-    key = (max_tasks, max_uavs)
-    st = cache.get(key)
-    if st is None:
-        st = cache[key] = ObsStatic(scenario, max_tasks, max_uavs)
-    return st
+    return scenario.memo(("env_obs", max_tasks, max_uavs), lambda sc: ObsStatic(sc, max_tasks, max_uavs))
 
 
 def build_observation(st: ObsStatic, tl: Timeline) -> dict[str, np.ndarray]:

@@ -6,9 +6,10 @@ on first access. Generation lives in :mod:`dualgraph.generator`.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from dualgraph.errors import (
 )
 
 SCHEMA_VERSION = 1
+
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,16 @@ class Scenario:
     params: Params = field(default_factory=Params)
 
     # ------------------------------------------------------------------ sizes and cached views
+    def memo(self, key: Hashable, build: Callable[[Scenario], _T]) -> _T:
+        """``build(self)``, computed once per ``key`` and kept on this frozen instance (in its ``__dict__``,
+        where ``functools.cached_property`` keeps its values): the per-scenario views other modules cache
+        (allocator, timeline, observations). Not part of equality, hashing or JSON."""
+        cache = self.__dict__.setdefault("_memo", {})
+        value = cache.get(key)
+        if value is None:
+            value = cache[key] = build(self)
+        return value
+
     @property
     def n_uavs(self) -> int:
         return len(self.uavs)

@@ -183,14 +183,6 @@ class _Static:
         self.weight = [t[5] for t in ta]
 
 
-def _static(scenario: Scenario) -> _Static:
-    st = scenario.__dict__.get("_timeline_static")
-    if st is None:
-        st = _Static(scenario)
-        scenario.__dict__["_timeline_static"] = st  # same mechanism as functools.cached_property
-    return st
-
-
 class Timeline:
     """Stateful discrete-event engine over one scenario (see the module docstring for the event order).
 
@@ -210,7 +202,7 @@ class Timeline:
     def __init__(self, scenario: Scenario, flight_model: str = "constant"):
         if flight_model not in FLIGHT_MODELS:
             raise ValueError(f"flight_model: must be one of {FLIGHT_MODELS}, got {flight_model!r}")
-        st = _static(scenario)
+        st = scenario.memo("timeline", _Static)
         self.scenario = scenario
         self.flight_model = flight_model
         self._st = st
