@@ -60,14 +60,19 @@ def by_method(rows: Iterable[Mapping[str, Any]], metric: str, *keys: str) -> dic
     return out
 
 
-def paired(rows: list[Mapping[str, Any]], a: str, b: str, metric: str) -> tuple[float, float, int]:
-    """Mean and CI of ``a - b`` over scenarios both ran (each side averaged over its training seeds)."""
+def paired(
+    rows: list[Mapping[str, Any]], a: str, b: str, metric: str, relative: bool = False
+) -> tuple[float, float, int]:
+    """Mean and CI of ``a - b`` (``(a - b) / b`` if ``relative``) over the scenarios both ran, each side
+    averaged over its training seeds first."""
     per: dict[str, dict[tuple, list[float]]] = {a: defaultdict(list), b: defaultdict(list)}
     for r in rows:
         if r["method"] in per:
             per[r["method"]][(r["seed"], r["n_uavs"], r["n_tasks"], r["complexity"])].append(float(r[metric]))
     common = sorted(set(per[a]) & set(per[b]))
     diffs = [statistics.fmean(per[a][k]) - statistics.fmean(per[b][k]) for k in common]
+    if relative:
+        diffs = [d / statistics.fmean(per[b][k]) for d, k in zip(diffs, common, strict=True)]
     mean, half = ci(diffs)
     return mean, half, len(common)
 
@@ -230,17 +235,10 @@ def beyond(results: Path) -> list[str]:
         m6 = [r for r in comp if r["n_tasks"] == 6]
         lines += ["Paired makespan gap to the oracle at M = 6 (all complexities; %):", ""]
         lines += ["| method | gap (%) | scenarios |", "|---|---|---|"]
-        oracle = {(r["seed"], r["complexity"]): float(r["makespan"]) for r in m6 if r["method"] == "Oracle"}
-        per: dict[str, dict[tuple, list[float]]] = defaultdict(lambda: defaultdict(list))
-        for r in m6:
-            key = (r["seed"], r["complexity"])
-            if r["method"] != "Oracle" and key in oracle:
-                per[r["method"]][key].append(float(r["makespan"]))
-        for method in sorted(
-            per, key=lambda k: statistics.fmean(statistics.fmean(v) for v in per[k].values())
-        ):
-            gaps = [100 * (statistics.fmean(v) - oracle[k]) / oracle[k] for k, v in per[method].items()]
-            lines.append(f"| {method} | {fmt(*ci(gaps))} | {len(gaps)} |")
+        gaps = {k: paired(m6, k, "Oracle", "makespan", relative=True) for k in {r["method"] for r in m6}}
+        for method, (gap, half, n) in sorted(gaps.items(), key=lambda kv: kv[1][0]):
+            if method != "Oracle":
+                lines.append(f"| {method} | {fmt(100 * gap, 100 * half)} | {n} |")
         lines.append("")
     gen = load(results, "generalisation", "episodes.csv")
     if gen:
