@@ -25,7 +25,7 @@ checkpoint: null
 allocator: kkt              # kkt | exact | sca
 
 control:
-  _target_: dualgraph.control.ControlConfig
+  _target_: dualgraph.physics.control.ControlConfig
   kp: 9.0
   kv: 6.0
   d_min: 2.0

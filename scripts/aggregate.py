@@ -6,7 +6,7 @@
 
 Same as ``python scripts/benchmark.py aggregate=true experiment=NAME``; writes
 ``results/<experiment>/summary.csv`` (mean ± 95 % CI) and the other files of
-:func:`dualgraph.merging.merge_experiment`.
+:func:`dualgraph.experiments.merging.merge_experiment`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dualgraph.merging import merge_experiment
+from dualgraph.experiments.merging import merge_experiment
 
 
 def main(argv: list[str] | None = None) -> None:

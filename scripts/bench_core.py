@@ -1,7 +1,7 @@
 """Benchmark of the physical core: timeline episodes and allocator decisions (one core).
 
 Prints medians of repeats, and ratios against references measured in the same run:
-- the simulator against the plain heapq event loop of ``dualgraph.timeline_reference``;
+- the simulator against the plain heapq event loop of ``dualgraph.physics.timeline.reference``;
 - ``kkt`` against ``sca`` (and ``exact``) per allocation.
 
 Usage: ``python scripts/bench_core.py [--quick]``.
@@ -21,9 +21,9 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dualgraph import generate_scenario, simulate  # noqa: E402
-from dualgraph.allocation import allocate  # noqa: E402
-from dualgraph.decision import mean_split_decision  # noqa: E402
-from dualgraph.timeline_reference import simulate_reference  # noqa: E402
+from dualgraph.physics.allocation import allocate  # noqa: E402
+from dualgraph.physics.decision import mean_split_decision  # noqa: E402
+from dualgraph.physics.timeline.reference import simulate_reference  # noqa: E402
 
 
 def cases(n_uavs: int, n_tasks: int, count: int, seed: int = 0):

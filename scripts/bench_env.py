@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-import dualgraph.allocation as allocation
-import dualgraph.env as env_mod
+import dualgraph.env.environment as env_mod
+import dualgraph.physics.allocation as allocation
 from dualgraph.env import UAVTaskAllocationEnv
 
 

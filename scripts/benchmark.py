@@ -149,7 +149,7 @@ def main(cfg: DictConfig) -> None:
         job_name,
         write_metadata,
     )
-    from dualgraph.merging import merge_experiment
+    from dualgraph.experiments.merging import merge_experiment
 
     quiet_schema_warning()
     if "bench" not in cfg or OmegaConf.is_missing(cfg.bench, "name"):

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from dualgraph.evaluation import mean_ci
-from dualgraph.merging import read_rows
+from dualgraph.experiments.merging import read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 PROPOSED = "Proposed"

@@ -3,7 +3,8 @@
     python scripts/make_notebooks.py            # rewrite every notebook
     python scripts/make_notebooks.py --check    # exit 1 when a notebook differs from what this writes
 
-The notebooks only read ``results/`` (or ``$DUALGRAPH_RESULTS``) and draw with :mod:`dualgraph.plotting`; they
+The notebooks only read ``results/`` (or ``$DUALGRAPH_RESULTS``) and draw with
+:mod:`dualgraph.experiments.plotting`; they
 never train or evaluate. ``tests/test_experiments.py`` executes each against a tiny results set.
 """
 
@@ -25,8 +26,8 @@ from pathlib import Path
 
 from IPython.display import Markdown, display
 
-from dualgraph import plotting
-from dualgraph.merging import read_rows
+from dualgraph.experiments import plotting
+from dualgraph.experiments.merging import read_rows
 
 # Results root: $DUALGRAPH_RESULTS, default results/ (relative to the repository root or to notebooks/).
 RESULTS = Path(os.environ.get("DUALGRAPH_RESULTS", "results"))
@@ -89,7 +90,7 @@ GROUPS = {
     },
     "task_graphs": {
         "title": "Task-graph examples (Fig. figTaskGraphExamples)",
-        "text": "DAGs drawn by `dualgraph.generator.random_dag` at complexity 0.05..0.75 (yellow: no "
+        "text": "DAGs drawn by `dualgraph.physics.generator.random_dag` at complexity 0.05..0.75 (yellow: no "
         "predecessor), and the edge count, longest chain and source fraction over many draws.",
         "cells": [
             "display(plotting.fig_task_graphs(EXP))",

@@ -30,12 +30,12 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from dualgraph.decision import Decision  # noqa: E402
-from dualgraph.execution import Execution, execute  # noqa: E402
 from dualgraph.language import TaskGraph, build_scenario, text_to_graph  # noqa: E402
-from dualgraph.scenario import Scenario  # noqa: E402
-from dualgraph.simulate import simulate  # noqa: E402
-from dualgraph.timeline import Outcome  # noqa: E402
+from dualgraph.physics.control.execution import Execution, execute  # noqa: E402
+from dualgraph.physics.decision import Decision  # noqa: E402
+from dualgraph.physics.scenario import Scenario  # noqa: E402
+from dualgraph.physics.timeline import Outcome  # noqa: E402
+from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
 
 
 def decide(scenario: Scenario, method: str, checkpoint: str | None) -> tuple[Decision, str]:

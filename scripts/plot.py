@@ -15,7 +15,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from dualgraph.plotting import plot_all  # noqa: E402
+from dualgraph.experiments.plotting import plot_all  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:

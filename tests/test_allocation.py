@@ -1,4 +1,4 @@
-"""Tests of the communication resource allocation (dualgraph.allocation, DESIGN.md §3)."""
+"""Tests of the communication resource allocation (dualgraph.physics.allocation, DESIGN.md §3)."""
 
 from __future__ import annotations
 
@@ -14,14 +14,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dualgraph import allocation as al
-from dualgraph import allocation_cvx as alc
-from dualgraph import allocation_kkt as alk
-from dualgraph.allocation import allocate, allocate_arrays, link_loads
-from dualgraph.channel import pmin_derivative
-from dualgraph.decision import Decision, mean_split_decision
-from dualgraph.generator import generate_scenario
-from dualgraph.scenario import UAV, Link, Params, Scenario, Task
+from dualgraph.physics import allocation as al
+from dualgraph.physics.allocation import allocate, allocate_arrays, link_loads
+from dualgraph.physics.allocation import cvx as alc
+from dualgraph.physics.allocation import kkt as alk
+from dualgraph.physics.channel import pmin_derivative
+from dualgraph.physics.decision import Decision, mean_split_decision
+from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task
 
 CASES = json.loads((Path(__file__).parent / "data" / "allocation_cases.json").read_text())["cases"]
 SLOW_OK = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -310,9 +310,9 @@ def test_kkt_imports_neither_cvxpy_nor_torch_nor_gymnasium():
     path = str(Path(__file__).parent / "data" / "allocation_cases.json")
     code = (
         "import sys, json\n"
-        "from dualgraph.scenario import Scenario\n"
-        "from dualgraph.decision import Decision\n"
-        "from dualgraph.allocation import allocate\n"
+        "from dualgraph.physics.scenario import Scenario\n"
+        "from dualgraph.physics.decision import Decision\n"
+        "from dualgraph.physics.allocation import allocate\n"
         f"c = json.load(open({path!r}))['cases'][0]\n"
         "sc = Scenario.from_dict(c['scenario'])\n"
         "allocate(sc, Decision.from_dict(c['decision'], sc))\n"

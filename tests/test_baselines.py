@@ -3,7 +3,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dualgraph.allocation import allocate
 from dualgraph.baselines import (
     HEFT,
     METHOD_NAMES,
@@ -11,32 +10,31 @@ from dualgraph.baselines import (
     Greedy,
     Oracle,
     RandomBaseline,
-    _decision,
-    _OracleJob,
-    _RateCache,
-    fork_timeline,
-    hold_back,
     make_method,
     objective,
-    pending_order,
 )
-from dualgraph.baselines_rules import (
+from dualgraph.baselines.methods import _decision, _OracleJob, _RateCache
+from dualgraph.baselines.rules import (
     SPLIT_RULES,
     TOPOLOGY_RULES,
     computing_set,
     estimate_rates,
+    fork_timeline,
+    hold_back,
     is_connected,
     make_topology,
     neighbours,
+    pending_order,
     resource_scores,
     scored_topology,
     split_row,
 )
-from dualgraph.decision import mean_split_decision
-from dualgraph.generator import generate_scenario
-from dualgraph.scenario import Scenario
-from dualgraph.simulate import simulate
-from dualgraph.timeline import Timeline
+from dualgraph.physics.allocation import allocate
+from dualgraph.physics.decision import mean_split_decision
+from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline.simulate import simulate
 
 
 def _scenario(seed: int, n_tasks: int | None = None, n_uavs: int = 5) -> Scenario:

@@ -7,7 +7,7 @@ import sys
 import pytest
 from conftest import load_cases
 
-from dualgraph.cli import main
+from dualgraph.app.cli import main
 
 
 def run_cli(args, capsys):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dualgraph import generate_scenario, simulate
-from dualgraph.control import (
+from dualgraph.physics.control import (
     ControlConfig,
     cbf_halfplanes,
     fly,
@@ -16,8 +16,8 @@ from dualgraph.control import (
     project_control_cvxpy,
     safety_filter,
 )
-from dualgraph.decision import Decision, mean_split_decision
-from dualgraph.execution import assign_frames, execute
+from dualgraph.physics.control.execution import assign_frames, execute
+from dualgraph.physics.decision import Decision, mean_split_decision
 
 CFG = ControlConfig()
 DT = CFG.dt
@@ -204,14 +204,14 @@ def test_executor_local_split_and_lazy_import():
     ex = execute(sc, dec, out, frame_size=1.0)
     assert ex.completed and ex.makespan >= 0.9 * out.makespan
     assert all(f == (((0, 0, round(t.data)),)) for f, t in zip(ex.frames, sc.tasks, strict=True))
-    from dualgraph.control import execute as lazy
+    from dualgraph.physics.control import execute as lazy
 
     assert lazy is execute
 
 
 def test_executor_occupied_waypoint_completes():
     from dualgraph.language import build_scenario, parse_text
-    from dualgraph.scenario import UAV
+    from dualgraph.physics.scenario import UAV
 
     graph = parse_text("A at (50, 50); B at (50, 50) data 30")  # two UAVs sent to nearly the same waypoint
     sc = build_scenario(graph, uavs=(UAV(pos=(50.0, 10.0)), UAV(pos=(52.5, 10.0)), UAV(pos=(90.0, 90.0))))
@@ -222,13 +222,16 @@ def test_executor_occupied_waypoint_completes():
     assert ex.completed and ex.makespan >= 0.9 * out.makespan and ex.min_separation >= CFG.d_min - 0.02
 
 
-def test_physical_model_imports_without_torch():
+def test_physical_model_imports_without_torch_gymnasium_hydra():
     import subprocess
     import sys
 
     code = (
-        "import sys, dualgraph.control, dualgraph.execution, dualgraph.language;"
-        "bad = [m for m in ('torch', 'gymnasium') if m in sys.modules]; assert not bad, bad"
+        "import importlib, pkgutil, sys, dualgraph.physics, dualgraph.language\n"
+        "for pkg in (dualgraph.physics, dualgraph.language):\n"
+        "    for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):\n"
+        "        importlib.import_module(m.name)\n"
+        "bad = [m for m in ('torch', 'gymnasium', 'hydra') if m in sys.modules]; assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 

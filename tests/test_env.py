@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
 
-import dualgraph.env as env_mod
+import dualgraph.env.environment as env_mod
 from dualgraph import Decision, Scenario, generate_scenario, simulate
-from dualgraph.decision import local_decision, mean_split_decision
 from dualgraph.env import ENV_ID, UAVTaskAllocationEnv
-from dualgraph.env_obs import algebraic_connectivity
+from dualgraph.env.observation import algebraic_connectivity
+from dualgraph.physics.decision import local_decision, mean_split_decision
 
 
 def scenario(seed: int = 0, n_uavs: int = 5, n_tasks: int = 6, complexity: float = 0.5) -> Scenario:

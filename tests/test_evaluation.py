@@ -7,15 +7,13 @@ import math
 
 import pytest
 
+from dualgraph.app.solve import add_solve_parser
 from dualgraph.baselines import Greedy, make_method
-from dualgraph.decision import Decision
-from dualgraph.errors import ValidationError
 from dualgraph.evaluation import (
     METRICS,
     TEST_SEEDS,
     TRAIN_SEED_LIMIT,
     EpisodeRecord,
-    add_solve_parser,
     aggregate,
     eval_seeds,
     evaluate,
@@ -25,8 +23,10 @@ from dualgraph.evaluation import (
     solve_files,
     write_csv,
 )
-from dualgraph.scenario import Scenario
-from dualgraph.simulate import parse_rates, simulate
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline.simulate import parse_rates, simulate
 
 
 def test_test_seeds_are_disjoint_from_training_seeds():

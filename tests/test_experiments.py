@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from dualgraph import experiments as ex
-from dualgraph import merging as mg
+from dualgraph.experiments import merging as mg
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "configs" / "experiment").glob("*.yaml") if p.stem != "base")
@@ -231,7 +231,7 @@ def test_aggregate_merges_jobs(results, tmp_path):
 
 
 def test_plot_writes_png_and_pdf(results, tmp_path):
-    from dualgraph.plotting import FIGURES
+    from dualgraph.experiments.plotting import FIGURES
 
     cmd = [
         sys.executable,

@@ -10,8 +10,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import numpy as np
 import pytest
 
-from dualgraph.errors import ValidationError
-from dualgraph.generator import generate_scenario
+from dualgraph.app.nl2graph import add_nl2graph_parser
 from dualgraph.language import (
     DEFAULTS,
     TASK_GRAPH_JSON_SCHEMA,
@@ -24,8 +23,9 @@ from dualgraph.language import (
     text_to_graph,
     to_scenario_tasks,
 )
-from dualgraph.language.cli import add_nl2graph_parser
-from dualgraph.scenario import UAV, Scenario
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.scenario import UAV, Scenario
 
 VALID = {
     "tasks": [{"name": "A", "center": [10, 20]}, {"name": "B", "center": [30, 40]}],
@@ -172,7 +172,7 @@ def test_text_to_graph_dispatch_and_cli(server):
     args = parser.parse_args(
         ["nl2graph", "x", "--base-url", server.base_url, "--timeout", "5", "--retries", "0"]
     )
-    from dualgraph.cli import CLIError
+    from dualgraph.app.cli import CLIError
 
     with pytest.raises(CLIError, match="HTTP 500"):
         args.func(args)

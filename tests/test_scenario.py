@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dualgraph import Decision, Scenario, ValidationError, generate_scenario
-from dualgraph.channel import equivalent_gain, los_probability, path_gain, pmin, rate
-from dualgraph.generator import candidate_pairs, n_dag_edges, random_dag
+from dualgraph.physics.channel import equivalent_gain, los_probability, path_gain, pmin, rate
+from dualgraph.physics.generator import candidate_pairs, n_dag_edges, random_dag
 
 # ---------------------------------------------------------------- generator
 

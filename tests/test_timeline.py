@@ -7,9 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dualgraph import UAV, Decision, Link, Params, Scenario, Task, Timeline, generate_scenario, simulate
-from dualgraph.simulate import check_rates, parse_rates
-from dualgraph.timeline import flight_time, waypoint
-from dualgraph.timeline_reference import simulate_reference
+from dualgraph.physics.timeline import flight_time, waypoint
+from dualgraph.physics.timeline.reference import simulate_reference
+from dualgraph.physics.timeline.simulate import check_rates, parse_rates
 
 # ---------------------------------------------------------------- golden cases
 

@@ -1,5 +1,5 @@
 # @package _global_
-# Fig. figTaskGraphExamples: task DAGs drawn by the generator (dualgraph.generator.random_dag) at complexity
+# Fig. figTaskGraphExamples: task DAGs drawn by the generator (dualgraph.physics.generator.random_dag) at complexity
 # 0.05..0.75, plus edge count / depth / source fraction over many draws per complexity. No training.
 defaults:
   - base

@@ -6,12 +6,11 @@ learning code torch, each imported only when used.
 
 from __future__ import annotations
 
-from dualgraph.decision import Decision
-from dualgraph.errors import ValidationError
-from dualgraph.generator import ScenarioConfig, generate_scenario
-from dualgraph.scenario import UAV, Link, Params, Scenario, Task
-from dualgraph.simulate import simulate
-from dualgraph.timeline import Block, Outcome, Timeline
+from dualgraph.physics.decision import Decision, mean_split_decision
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.generator import ScenarioConfig, generate_scenario
+from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task
+from dualgraph.physics.timeline import Block, Outcome, Timeline, simulate
 
 __all__ = [
     "UAV",
@@ -27,6 +26,7 @@ __all__ = [
     "ValidationError",
     "allocate",
     "generate_scenario",
+    "mean_split_decision",
     "simulate",
 ]
 __version__ = "0.1.0"
@@ -34,7 +34,7 @@ __version__ = "0.1.0"
 
 def __getattr__(name: str):
     if name == "allocate":  # cvxpy is imported lazily: the timeline alone stays light
-        from dualgraph.allocation import allocate
+        from dualgraph.physics.allocation import allocate
 
         return allocate
     raise AttributeError(f"module 'dualgraph' has no attribute {name!r}")

@@ -1,7 +1,7 @@
-"""``python -m dualgraph``: see :mod:`dualgraph.cli`."""
+"""``python -m dualgraph``: see :mod:`dualgraph.app.cli`."""
 
 import sys
 
-from dualgraph.cli import main
+from dualgraph.app.cli import main
 
 sys.exit(main())

@@ -1,5 +1,5 @@
 """Task-graph adapter (paper Sec. IV-B): a :class:`TaskGraph` becomes the scenario's tasks and deps, and with
-UAVs and the candidate graph of DESIGN.md §2 a :class:`~dualgraph.scenario.Scenario`."""
+UAVs and the candidate graph of DESIGN.md §2 a :class:`~dualgraph.physics.scenario.Scenario`."""
 
 from __future__ import annotations
 
@@ -8,15 +8,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from dualgraph.generator import ScenarioConfig, candidate_pairs, generate_scenario, make_links
 from dualgraph.language.schema import TaskGraph
-from dualgraph.scenario import UAV, Params, Scenario, Task
+from dualgraph.physics.generator import ScenarioConfig, candidate_pairs, generate_scenario, make_links
+from dualgraph.physics.scenario import UAV, Params, Scenario, Task
 
 FORMATIONS = ("random", "line")
 
 
 def to_scenario_tasks(graph: TaskGraph) -> tuple[tuple[Task, ...], tuple[tuple[int, int], ...]]:
-    """The graph's tasks as :class:`~dualgraph.scenario.Task` records (in graph order) and its deps as index
+    """The graph's tasks as :class:`~dualgraph.physics.scenario.Task` records (in graph order) and its deps
+    as index
     pairs ``(p, m)`` = "m after p"."""
     tasks = tuple(
         Task(
@@ -46,7 +47,7 @@ def build_scenario(
     Args:
         graph: the validated task graph.
         uavs: UAV records to use as they are; otherwise ``n_uavs`` are drawn from ``config``'s ranges with the
-            generator's draws (:func:`dualgraph.generator.generate_scenario`; needs ``rng``).
+            generator's draws (:func:`dualgraph.physics.generator.generate_scenario`; needs ``rng``).
         n_uavs: N when drawing.
         rng: the only randomness (required when ``uavs`` is None).
         config: generator ranges, channel constants, candidate-graph rule (default :class:`ScenarioConfig`).

@@ -19,8 +19,8 @@ import urllib.parse
 import urllib.request
 from dataclasses import dataclass
 
-from dualgraph.errors import ValidationError
 from dualgraph.language.schema import TASK_GRAPH_JSON_SCHEMA, TaskGraph
+from dualgraph.physics.errors import ValidationError
 
 DEFAULT_API_KEY_ENV = "DUALGRAPH_LLM_API_KEY"
 _ECHO_LIMIT = 4000  # characters of a bad reply echoed back to the model

@@ -17,15 +17,15 @@ own clause. Example::
     survey A at (20, 30) radius 5; then analyse B at (50, 60); C at (10, 80) after A and B;
     D at (70, 20) data 12 deadline 40
 
-Errors are :class:`~dualgraph.errors.ValidationError` with field ``text``, naming the clause.
+Errors are :class:`~dualgraph.physics.errors.ValidationError` with field ``text``, naming the clause.
 """
 
 from __future__ import annotations
 
 import re
 
-from dualgraph.errors import ValidationError
 from dualgraph.language.schema import NamedTask, TaskGraph
+from dualgraph.physics.errors import ValidationError
 
 _NUM = r"-?\d+(?:\.\d+)?"
 _NAME = r"[A-Za-z_][\w\-]*"

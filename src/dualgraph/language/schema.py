@@ -9,7 +9,7 @@ Format::
 ``["A", "B"]`` means "B after A". Only ``name`` and ``center`` are required; ``deps`` may be left out. The
 defaults (:data:`DEFAULTS`) and units (DESIGN.md §1): radius 4 m, data 10 Mbit, cycles_per_bit 5 Gcycles/Mbit,
 weight 1, deadline 60 s, description "". Unknown keys are rejected, names are unique, deps must name known
-tasks and form a DAG; every error is a :class:`~dualgraph.errors.ValidationError` naming the field.
+tasks and form a DAG; every error is a :class:`~dualgraph.physics.errors.ValidationError` naming the field.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from dualgraph.errors import ValidationError, require_number, require_vec2
-from dualgraph.scenario import find_cycle
+from dualgraph.physics.errors import ValidationError, require_number, require_vec2
+from dualgraph.physics.scenario import find_cycle
 
 MAX_TASKS = 64
 MAX_NAME = 64
@@ -91,7 +91,7 @@ TASK_GRAPH_JSON_SCHEMA: dict[str, Any] = {
 
 @dataclass(frozen=True)
 class NamedTask:
-    """One task of a task graph; the numeric fields are those of :class:`dualgraph.scenario.Task`."""
+    """One task of a task graph; the numeric fields are those of :class:`dualgraph.physics.scenario.Task`."""
 
     name: str
     center: tuple[float, float]

@@ -6,11 +6,11 @@ import numpy as np
 import torch
 
 from dualgraph.baselines import Method
-from dualgraph.decision import Decision, pending_loads
-from dualgraph.env_obs import build_observation, obs_static
+from dualgraph.env.observation import build_observation, obs_static
 from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch
-from dualgraph.scenario import Scenario
-from dualgraph.timeline import Timeline
+from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline
 
 
 def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | None) -> Decision:
@@ -88,8 +88,8 @@ class PolicyMethod(Method):
         if self.selector == "predictor" or self.k <= 1:
             act, _ = self.policy.act(obs, mode=self.mode, k=self.k, generator=self.gen)
             return actions_to_decision(act, scenario, timeline)
-        from dualgraph.allocation import allocate
         from dualgraph.baselines import objective
+        from dualgraph.physics.allocation import allocate
 
         g = obs_to_batch(obs)
         with torch.no_grad():

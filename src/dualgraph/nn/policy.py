@@ -28,7 +28,11 @@ from dualgraph.nn.predictor import CompletionPredictor
 TOPOLOGY_MODES = ("learn", "all")
 SPLIT_MODES = ("learn", "mean", "none")
 N_PAIR = 3
-POS_SCALE, VEL_SCALE, TIME_SCALE = 100.0, 14.0, 58.0  # the env's observation scales (dualgraph.env_obs)
+POS_SCALE, VEL_SCALE, TIME_SCALE = (
+    100.0,
+    14.0,
+    58.0,
+)  # the env's observation scales (dualgraph.env.observation)
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""Double-integrator UAVs, PD tracking and the CBF safety filter of Sec. II-B (executor: dualgraph.execution).
+"""Double-integrator UAVs, PD tracking and the CBF safety filter of Sec. II-B (executor:
+dualgraph.physics.control.execution).
 
 Model: ``p' = v``, ``v' = u`` per UAV, integrated exactly for a control held over one step ``dt``
 (``p += v dt + u dt^2 / 2``, ``v += u dt``).
@@ -361,11 +362,3 @@ def fly(p0, v0, targets, a_max, v_max, duration: float, cfg: ControlConfig | Non
         ps.append(p), vs.append(v), us.append(u)
     us.append(np.zeros_like(p))
     return Trajectory(np.arange(steps + 1) * cfg.dt, np.stack(ps), np.stack(vs), np.stack(us), relaxed)
-
-
-def __getattr__(name: str):  # the plan executor lives in dualgraph.execution (it imports this module)
-    if name in ("Execution", "FrameRange", "assign_frames", "execute"):
-        from dualgraph import execution
-
-        return getattr(execution, name)
-    raise AttributeError(f"module 'dualgraph.control' has no attribute {name!r}")

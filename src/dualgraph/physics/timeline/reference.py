@@ -1,7 +1,8 @@
 """A plain, readable heapq event loop of the same timeline rules (DESIGN.md §4).
 
 Not used by the library's hot paths: it is the independent reference that tests compare
-:class:`dualgraph.timeline.Timeline` against, and the baseline of ``scripts/bench_core.py``. Every state
+:class:`dualgraph.physics.timeline.Timeline` against, and the baseline of ``scripts/bench_core.py``. Every
+state
 change is an explicit event; after all events of one instant are handled, idle CPUs and idle sensing UAVs
 dispatch their next job.
 """
@@ -12,9 +13,9 @@ import heapq
 import math
 from collections.abc import Mapping
 
-from dualgraph.decision import Decision
-from dualgraph.scenario import Scenario
-from dualgraph.timeline import flight_time, waypoint
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline.engine import flight_time, waypoint
 
 READY, SENSE_DONE, ARRIVAL, BLOCK_DONE = range(4)
 

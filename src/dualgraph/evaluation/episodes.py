@@ -1,5 +1,6 @@
-"""Evaluation of decision methods on fixed test seeds (DESIGN.md §8): episodes, metrics, 95 % CI, CSV, and the
-``solve`` command.
+"""Evaluation of decision methods on fixed test seeds (DESIGN.md §8): episodes, metrics, 95 % CI, CSV, and
+the scenario
+files of the ``solve`` command.
 
 - **Test seeds**: :data:`TEST_SEEDS` = ``10_000_000 + k``, ``k = 0..99`` (:func:`eval_seeds` for more);
   training uses seeds in ``[0, 10_000_000)`` (:data:`TRAIN_SEED_LIMIT`), so the two never overlap. The
@@ -8,7 +9,7 @@
 - **Modes**: ``through_env=True`` (default) runs the episode in :class:`dualgraph.env.UAVTaskAllocationEnv`
   (``options={"scenario": ...}``), so the decision epochs and reconfiguration are the env's
   (``reconfigure`` True / False); ``through_env=False`` decides once at t = 0 and calls
-  :func:`dualgraph.simulate` (the same result as the env with ``reconfigure=False``).
+  :func:`dualgraph.physics.timeline.simulate` (the same result as the env with ``reconfigure=False``).
 - **Metrics** of one episode (:class:`EpisodeRecord`): ``n_success``, ``weighted_success``, ``makespan``,
   ``mean_completion`` (mean task finish time), ``comm_utilisation``, ``queue_length`` (mean over UAVs of
   ``Outcome.max_queue``), ``split_ratio`` (``Outcome.split_ratio``), ``reconfigurations`` (decisions after the
@@ -25,12 +26,10 @@
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
 import math
-import os
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -38,11 +37,11 @@ from typing import Any
 
 import numpy as np
 
-from dualgraph.baselines import METHOD_NAMES, Method, make_method, objective
-from dualgraph.decision import Decision, pending_loads
-from dualgraph.errors import ValidationError, require_mapping
-from dualgraph.generator import generate_scenario
-from dualgraph.scenario import Scenario
+from dualgraph.baselines import Method, make_method, objective
+from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.errors import ValidationError, require_mapping
+from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.scenario import Scenario
 
 TRAIN_SEED_LIMIT = 10_000_000
 TEST_SEED_BASE = 10_000_000
@@ -168,7 +167,7 @@ def run_episode(
         allocator: allocation method.
         omega: ``(omega1, omega2, omega3)`` of the reward.
     """
-    from dualgraph.allocation import allocate
+    from dualgraph.physics.allocation import allocate
 
     w1, w2, w3 = omega
     method.reset(seed)
@@ -179,8 +178,8 @@ def run_episode(
         t0 = time.perf_counter()
         dec = method.decide(sc)
         times.append(time.perf_counter() - t0)
-        from dualgraph.baselines_rules import is_connected
-        from dualgraph.simulate import simulate
+        from dualgraph.baselines.rules import is_connected
+        from dualgraph.physics.timeline.simulate import simulate
 
         alloc = allocate(sc, dec, method=allocator)
         out = simulate(sc, dec, rates=alloc.rates)
@@ -369,8 +368,8 @@ def solve_files(
     Returns:
         Per file ``{"file", "method", "decision" (§9), "rates" (§9 list), "feasible", "outcome"}``.
     """
-    from dualgraph.allocation import allocate
-    from dualgraph.simulate import simulate
+    from dualgraph.physics.allocation import allocate
+    from dualgraph.physics.timeline.simulate import simulate
 
     meth = make_method(method, **method_kwargs) if isinstance(method, str) else method
     out = []
@@ -391,42 +390,3 @@ def solve_files(
             }
         )
     return out
-
-
-def _cmd_solve(args: argparse.Namespace) -> None:
-    kwargs: dict[str, Any] = {}
-    if args.method == "policy":
-        if not args.checkpoint:
-            raise ValidationError("--checkpoint", "is required with --method policy")
-        if not os.path.exists(args.checkpoint):
-            raise ValidationError("--checkpoint", f"{args.checkpoint}: no such file")
-        from dualgraph.nn.method import PolicyMethod  # torch is imported only here
-
-        method: str | Method = PolicyMethod.from_checkpoint(
-            args.checkpoint, mode="greedy", k=args.k, seed=args.seed
-        )
-        for line in solve_files(args.files, method, allocator=args.allocator):
-            print(json.dumps(line))
-        return
-    if args.method == "random":
-        kwargs["rng"] = args.seed
-    if args.method == "oracle":
-        kwargs["n_jobs"] = args.jobs
-    for line in solve_files(args.files, args.method, allocator=args.allocator, **kwargs):
-        print(json.dumps(line))
-
-
-def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
-    p = subparsers.add_parser("solve", help="decide scenario files with a baseline; one JSON line per file")
-    p.add_argument("files", nargs="+", metavar="FILE", help="scenario JSON (§9), or a case file holding one")
-    p.add_argument("--method", choices=(*METHOD_NAMES, "policy"), default="greedy")
-    p.add_argument("--checkpoint", help="trained policy checkpoint (with --method policy)")
-    p.add_argument(
-        "--k", type=int, default=4, help="best-of-K candidates of the policy (predictor selection)"
-    )
-    p.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random method")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes of the oracle")
-    p.set_defaults(func=_cmd_solve)
-    return p

@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from dualgraph.app.errors import CLIError
 from dualgraph.language.llm import DEFAULT_API_KEY_ENV
 
 
@@ -60,6 +61,4 @@ def run_nl2graph(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cli_error(message: str) -> Exception:
-    from dualgraph.cli import CLIError  # imported late: dualgraph.cli imports this module
-
     return CLIError(message)

@@ -8,15 +8,16 @@ and copies the assignment of started tasks from ``timeline.assign`` (their split
 method's rule so that the decision validates under the new topology; the timeline ignores them anyway).
 ``act(env)`` / ``__call__(obs, env)`` turn the decision into an env action via ``decision_to_action``.
 
-Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines_rules`):
+Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines.rules`):
 
 - **Task order**: a topological order of the pending tasks, lowest index first among the ready ones (Kahn).
 - **Candidate evaluation** (Greedy, HEFT): the *partial* decision (started tasks, the pending tasks placed so
   far and the candidate) is simulated from the current timeline state with the other pending tasks held
   back; the candidate's score is its finish time ``F_m`` (ties: the partial makespan, then lower UAV index).
-  Rates: ``rates="allocate"`` (default: :func:`dualgraph.allocation.allocate` on the loads of the partial
+  Rates: ``rates="allocate"`` (default: :func:`dualgraph.physics.allocation.allocate` on the loads of the
+      partial
   decision's pending tasks, as the env allocates; N M calls per decision, ~17 ms for Greedy at N = 5, M = 6)
-  or ``rates="estimate"`` (:func:`~dualgraph.baselines_rules.estimate_rates`, equal share of B and P per
+  or ``rates="estimate"`` (:func:`~dualgraph.baselines.rules.estimate_rates`, equal share of B and P per
   retained out-link; ~10x faster, slightly worse decisions).
 - **Greedy**: order above; the (A, X) of its :class:`DecisionRule` (default ``scored`` topology, ``mean``
   split, as in the paper).
@@ -52,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from dualgraph.baselines_rules import (
+from dualgraph.baselines.rules import (
     DecisionRule,
     Pairs,
     Row,
@@ -68,9 +69,9 @@ from dualgraph.baselines_rules import (
     resource_scores,
     split_row,
 )
-from dualgraph.decision import Decision
-from dualgraph.scenario import Scenario
-from dualgraph.timeline import Timeline, waypoint
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline, waypoint
 
 METHOD_NAMES = ("greedy", "nearest", "resource", "random", "heft", "oracle")
 RATE_MODES = ("estimate", "allocate")
@@ -370,7 +371,8 @@ class Oracle(Method):
         max_tasks: largest ``n_tasks`` accepted (``ValueError`` above it).
         n_jobs: worker processes (``ProcessPoolExecutor``); the result does not depend on it.
         w_success, w_time: ``omega_1``, ``omega_2`` of the objective.
-        rates: ``"allocate"`` (default: the rates of the env and of :func:`~dualgraph.simulate`) or
+        rates: ``"allocate"`` (default: the rates of the env and of
+            :func:`~dualgraph.physics.timeline.simulate`) or
             ``"estimate"``.
         allocator: the allocator method.
     """

@@ -12,7 +12,7 @@ accuracy and task-graph statistics. Plain Python (no Hydra); ``scripts/benchmark
 - **Model store** ``outputs/models/<key>/``: a learned variant's policy is keyed by a hash of everything that
   defines its training (:func:`model_key`), so experiments share it and each policy trains once; training
   resumes from ``checkpoint.pt`` after an interruption, and ``train_log.csv`` keeps every logged scalar.
-- **Merging**: :mod:`dualgraph.merging`.
+- **Merging**: :mod:`dualgraph.experiments.merging`.
 - **Predictor accuracy**: at each decision epoch, ``1 - |T_hat - T| / T`` with ``T_hat`` the policy's
   predicted ``T_total`` for the decision it executes and ``T`` the makespan of holding that decision to the
   end (the env's ``label_makespan``, the predictor's training label); reported as ``1 -`` mean relative
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from dualgraph.evaluation import mean_ci, write_csv
-from dualgraph.generator import random_dag
+from dualgraph.physics.generator import random_dag
 
 BASELINE_LABELS = {
     "greedy": "Greedy",
@@ -407,7 +407,8 @@ def dag_layers(n_tasks: int, edges: Iterable[Sequence[int]]) -> list[int]:
 
 
 def task_graph_examples(complexities: Sequence[float], n_tasks: int, seed: int) -> list[dict[str, Any]]:
-    """One DAG per complexity from :func:`dualgraph.generator.random_dag` (Fig. figTaskGraphExamples)."""
+    """One DAG per complexity from :func:`dualgraph.physics.generator.random_dag` (Fig.
+    figTaskGraphExamples)."""
     rng = np.random.default_rng(seed)
     out = []
     for c in complexities:

@@ -1,9 +1,9 @@
-"""The ``exact`` and ``sca`` allocators on cvxpy + Clarabel (internal to :mod:`dualgraph.allocation`).
+"""The ``exact`` and ``sca`` allocators on cvxpy + Clarabel (internal to :mod:`dualgraph.physics.allocation`).
 
 ``exact``: the convex problem of eq. eqPowerLowerBound by exponential cones (verification of ``kkt``).
 ``sca``: the paper's successive convex approximation (eqs. eqLinearizedPowerBound, eqScaSubproblem,
 eqDampingUpdate), one cached DPP LP for all transmitters. cvxpy is imported inside the functions only, so
-importing :mod:`dualgraph.allocation` (and the default ``kkt``) does not load it.
+importing :mod:`dualgraph.physics.allocation` (and the default ``kkt``) does not load it.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from collections import OrderedDict
 
 import numpy as np
 
-from dualgraph.allocation_kkt import Segments
-from dualgraph.channel import LN2, pmin, pmin_derivative
+from dualgraph.physics.allocation.kkt import Segments
+from dualgraph.physics.channel import LN2, pmin, pmin_derivative
 
 EXACT_TOLS = (1e-10, 1e-9, 1e-8, 1e-7, 1e-6)  # Clarabel tolerances tried in turn by ``exact``
 PROBLEMS: OrderedDict[tuple, tuple] = OrderedDict()  # cvxpy problems by (method, n_tx, n_links)

@@ -13,13 +13,10 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from dualgraph.decision import Decision
-from dualgraph.errors import ValidationError, require_mapping
-from dualgraph.scenario import Scenario
-
-
-class CLIError(Exception):
-    """A user error: printed as one line, exit code 2."""
+from dualgraph.app.errors import CLIError
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.errors import ValidationError, require_mapping
+from dualgraph.physics.scenario import Scenario
 
 
 class _Parser(argparse.ArgumentParser):
@@ -46,7 +43,7 @@ def _prefixed(prefix: str, fn: Callable[[], Any]) -> Any:
 
 def load_case(path: str) -> tuple[Scenario, Decision, dict[tuple[int, int], float] | None]:
     """Read a case file ``{"scenario": ..., "decision": ..., "rates": [...]}`` (rates optional)."""
-    from dualgraph.simulate import check_rates, parse_rates
+    from dualgraph.physics.timeline.simulate import check_rates, parse_rates
 
     raw = _load_json(path)
     require_mapping(raw, "", ("scenario", "decision"))
@@ -60,7 +57,7 @@ def load_case(path: str) -> tuple[Scenario, Decision, dict[tuple[int, int], floa
 
 
 def _cmd_scenario(args: argparse.Namespace) -> dict:
-    from dualgraph.generator import generate_scenario
+    from dualgraph.physics.generator import generate_scenario
 
     if args.uavs < 1:
         raise ValidationError("--uavs", f"must be >= 1, got {args.uavs}")
@@ -73,15 +70,15 @@ def _cmd_scenario(args: argparse.Namespace) -> dict:
 
 
 def _cmd_allocate(args: argparse.Namespace) -> dict:
-    from dualgraph.allocation import allocate
+    from dualgraph.physics.allocation import allocate
 
     sc, dec, _ = load_case(args.case)
     return allocate(sc, dec, method=args.method).to_dict()
 
 
 def _cmd_simulate(args: argparse.Namespace) -> dict:
-    from dualgraph.allocation import allocate
-    from dualgraph.simulate import rates_to_list, simulate
+    from dualgraph.physics.allocation import allocate
+    from dualgraph.physics.timeline.simulate import rates_to_list, simulate
 
     sc, dec, rates = load_case(args.case)
     out: dict[str, Any] = {}
@@ -114,8 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
     m.add_argument("--flight-model", choices=("constant", "trapezoid"), default="constant")
     m.set_defaults(func=_cmd_simulate)
-    from dualgraph.evaluation import add_solve_parser
-    from dualgraph.language.cli import add_nl2graph_parser
+    from dualgraph.app.nl2graph import add_nl2graph_parser
+    from dualgraph.app.solve import add_solve_parser
 
     add_solve_parser(sub)
     add_nl2graph_parser(sub)

@@ -33,11 +33,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dualgraph.decision import Decision, pending_loads
+from dualgraph.physics.decision import Decision, pending_loads
 
 if TYPE_CHECKING:
-    from dualgraph.scenario import Scenario
-    from dualgraph.timeline import Timeline
+    from dualgraph.physics.scenario import Scenario
+    from dualgraph.physics.timeline import Timeline
 
 Pairs = tuple[tuple[int, int], ...]
 Row = tuple[tuple[int, float], ...]
@@ -281,7 +281,7 @@ def pending_rates(
     scenario: Scenario, decision: Decision, active: Sequence[int], allocator: str = "kkt"
 ) -> dict[tuple[int, int], float]:
     """``allocate`` on the loads of the ``active`` tasks only (the others are made local: no link data)."""
-    from dualgraph.allocation import allocate
+    from dualgraph.physics.allocation import allocate
 
     return dict(allocate(scenario, pending_loads(decision, active), method=allocator).rates)
 

@@ -1,8 +1,9 @@
 """Gymnasium environment of the paper's decision process (DESIGN.md §5); registered on import.
 
 ``import dualgraph.env`` registers ``dualgraph/UAVTaskAllocation-v0``; observation building and rendering live
-in :mod:`dualgraph.env_obs`. The simulator is :class:`dualgraph.timeline.Timeline`, the allocator
-:func:`dualgraph.allocation.allocate`; the env adds no rules of its own.
+in :mod:`dualgraph.env.observation`. The simulator is :class:`dualgraph.physics.timeline.Timeline`, the
+allocator
+:func:`dualgraph.physics.allocation.allocate`; the env adds no rules of its own.
 """
 
 from __future__ import annotations
@@ -16,9 +17,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from dualgraph.allocation import allocate
-from dualgraph.decision import Decision, pending_loads
-from dualgraph.env_obs import (
+from dualgraph.env.observation import (
     algebraic_connectivity,
     build_observation,
     obs_static,
@@ -26,9 +25,11 @@ from dualgraph.env_obs import (
     render_ansi,
     render_rgb,
 )
-from dualgraph.generator import ScenarioConfig, generate_scenario
-from dualgraph.scenario import Scenario
-from dualgraph.timeline import Timeline
+from dualgraph.physics.allocation import allocate
+from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.generator import ScenarioConfig, generate_scenario
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline
 
 ENV_ID = "dualgraph/UAVTaskAllocation-v0"
 LAMBDA2_TOL = 1e-9
@@ -45,7 +46,8 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     and link rates of their epoch. Rates come from `allocate(scenario, decision, method=allocator)` on the
     chosen topology with the loads of the pending tasks only: the allocation decision has the split rows
     of started tasks replaced by local rows `((i, 1.0),)`. With `reconfigure=False` there is one decision at
-    t = 0 and the episode is one step (the outcome equals `dualgraph.simulate` on that decision).
+    t = 0 and the episode is one step (the outcome equals `dualgraph.physics.timeline.simulate` on that
+    decision).
 
     ## Action Space
     `Dict(assign=MultiDiscrete([N_max] * M_max), topology=MultiBinary(N_max (N_max - 1) / 2),
@@ -59,7 +61,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     naming the field. `step_decision(decision)` executes a :class:`Decision` directly.
 
     ## Observation Space
-    A `Dict` of float32 `Box`es (see :mod:`dualgraph.env_obs` for features and scaling constants):
+    A `Dict` of float32 `Box`es (see :mod:`dualgraph.env.observation` for features and scaling constants):
     `task_features [M_max, 14]`, `uav_features [N_max, 13]`, `edge_features [N_max, N_max, 2]`,
     `task_adj [M_max, M_max]`, `candidate_adj [N_max, N_max]`, `topology_mask [P]`,
     `started_uav [M_max, N_max]`, masks `task_mask`, `pending`, `ready`, `done` `[M_max]`,
@@ -78,7 +80,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
 
     ## Episode End
     Terminates when every task has finished (at most M steps). Never truncates. `info["outcome"]` then holds
-    the :class:`~dualgraph.timeline.Outcome`.
+    the :class:`~dualgraph.physics.timeline.Outcome`.
 
     ## Arguments
     `scenarios`, `n_uavs=5`, `n_tasks=(1, 6)`, `complexity=(0.05, 0.95)`, `config=None`,
@@ -433,7 +435,4 @@ def _float_range(v: float | Sequence[float], name: str) -> tuple[float, float]:
 def register() -> None:
     """Register :data:`ENV_ID` with gymnasium; a no-op when already registered (called on import)."""
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="dualgraph.env:UAVTaskAllocationEnv")
-
-
-register()
+        gymnasium.register(id=ENV_ID, entry_point="dualgraph.env.environment:UAVTaskAllocationEnv")

@@ -1,7 +1,7 @@
 """Scenario records (UAVs, tasks, candidate links) with validated JSON I/O (DESIGN.md §2, §9).
 
 The records are frozen dataclasses; array views used by the hot paths (allocator, timeline, env) are cached
-on first access. Generation lives in :mod:`dualgraph.generator`.
+on first access. Generation lives in :mod:`dualgraph.physics.generator`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from dualgraph.errors import (
+from dualgraph.physics.errors import (
     ValidationError,
     require_int,
     require_list,

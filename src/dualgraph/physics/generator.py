@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualgraph.channel import los_probability, path_gain
-from dualgraph.scenario import UAV, Link, Params, Scenario, Task
+from dualgraph.physics.channel import los_probability, path_gain
+from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task
 
 
 @dataclass(frozen=True)

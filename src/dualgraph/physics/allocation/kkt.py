@@ -1,4 +1,4 @@
-"""The ``kkt`` allocator's kernels (internal to :mod:`dualgraph.allocation`; DESIGN.md §3).
+"""The ``kkt`` allocator's kernels (internal to :mod:`dualgraph.physics.allocation`; DESIGN.md §3).
 
 The exact optimum of ``min sum_j pmin(b_ij) s.t. sum_j b_ij = B_i`` per transmitter from stationarity
 ``pmin'(b_ij) = -mu_i`` (eq. eqPowerLowerBound under the budgets of eq. eqScaSubproblem): vectorised over all
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from dualgraph.channel import LN2
+from dualgraph.physics.channel import LN2
 
 Q_SERIES = (1 / 2, -1 / 6, 1 / 24, -1 / 120, 1 / 720, -1 / 5040, 1 / 40320)  # q(u) / u^2 for u < 0.01
 

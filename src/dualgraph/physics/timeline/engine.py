@@ -1,7 +1,8 @@
 """Discrete-event timeline of Sec. II-C (DESIGN.md §4): fly, sense, transmit, FCFS compute, deadlines.
 
 numpy/stdlib only (imports without torch). One engine, :class:`Timeline`, serves both the one-shot
-:func:`dualgraph.simulate` and the environment's decision epochs (§5): it keeps its state between calls, a new
+:func:`dualgraph.physics.timeline.simulate` and the environment's decision epochs (§5): it keeps its state
+between calls, a new
 decision applies to the tasks that have not started sensing, and :meth:`Timeline.run` can stop at the next
 epoch (a task completion while some task has not started).
 
@@ -24,7 +25,7 @@ from functools import cached_property
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 if TYPE_CHECKING:
-    from dualgraph.scenario import Scenario
+    from dualgraph.physics.scenario import Scenario
 
 FLIGHT_MODELS = ("constant", "trapezoid")
 

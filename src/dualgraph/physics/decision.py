@@ -7,10 +7,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dualgraph.errors import ValidationError, require_int, require_list, require_mapping, require_range
+from dualgraph.physics.errors import (
+    ValidationError,
+    require_int,
+    require_list,
+    require_mapping,
+    require_range,
+)
 
 if TYPE_CHECKING:
-    from dualgraph.scenario import Scenario
+    from dualgraph.physics.scenario import Scenario
 
 SPLIT_SUM_TOL = 1e-6
 

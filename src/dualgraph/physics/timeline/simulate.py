@@ -6,10 +6,16 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from dualgraph.decision import Decision
-from dualgraph.errors import ValidationError, require_int, require_list, require_mapping, require_number
-from dualgraph.scenario import Scenario
-from dualgraph.timeline import Outcome, Timeline
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.errors import (
+    ValidationError,
+    require_int,
+    require_list,
+    require_mapping,
+    require_number,
+)
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline.engine import Outcome, Timeline
 
 
 def simulate(
@@ -26,17 +32,17 @@ def simulate(
         scenario: the instance.
         decision: (Y, A, X); validated against ``scenario`` unless ``validate=False``.
         rates: ``(i, j) -> Mbit/s`` per directed retained link; ``None`` allocates first with ``allocator``.
-        allocator: ``"kkt"`` | ``"exact"`` | ``"sca"`` (see :func:`dualgraph.allocation.allocate`).
+        allocator: ``"kkt"`` | ``"exact"`` | ``"sca"`` (see :func:`dualgraph.physics.allocation.allocate`).
         flight_model: ``"constant"`` or ``"trapezoid"``.
         validate: check the decision and the rates (raises :class:`ValidationError`).
 
     Returns:
-        The :class:`~dualgraph.timeline.Outcome`.
+        The :class:`~dualgraph.physics.timeline.Outcome`.
     """
     if validate:
         decision.validate(scenario)
     if rates is None:
-        from dualgraph.allocation import allocate
+        from dualgraph.physics.allocation import allocate
 
         rates = allocate(scenario, decision, method=allocator).rates
     elif validate:

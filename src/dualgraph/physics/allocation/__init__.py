@@ -10,7 +10,8 @@ optimum from stationarity by a joint Newton iteration, no cvxpy: in plain Python
 ``_SMALL_LINKS`` directed links, where numpy's per-call overhead would dominate, vectorised over all links in
 numpy above; both paths agree to ~1e-13), ``exact`` (cvxpy + Clarabel, exponential cones; verification) and
 ``sca`` (the paper's SCA, one cached DPP LP for all transmitters). The kernels live in
-:mod:`dualgraph.allocation_kkt` and :mod:`dualgraph.allocation_cvx`; this module validates, prepares the
+:mod:`dualgraph.physics.allocation.kkt` and :mod:`dualgraph.physics.allocation.cvx`; this module validates,
+prepares the
 links and loads, and distributes the residual budgets.
 
 Pinned choices: a transmitter without retained out-links has no entry anywhere. An infeasible transmitter
@@ -29,13 +30,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dualgraph.allocation_cvx import SolverFailure, exact_bandwidth, sca_bandwidth
-from dualgraph.allocation_kkt import Segments, allocate_scalar, kkt_bandwidth
-from dualgraph.channel import LN2, pmin, rate
+from dualgraph.physics.allocation.cvx import SolverFailure, exact_bandwidth, sca_bandwidth
+from dualgraph.physics.allocation.kkt import Segments, allocate_scalar, kkt_bandwidth
+from dualgraph.physics.channel import LN2, pmin, rate
 
 if TYPE_CHECKING:
-    from dualgraph.decision import Decision
-    from dualgraph.scenario import Scenario
+    from dualgraph.physics.decision import Decision
+    from dualgraph.physics.scenario import Scenario
 
 METHODS = ("kkt", "exact", "sca")
 DEFAULT_EPS = 1e-12

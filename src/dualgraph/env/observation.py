@@ -19,9 +19,9 @@ import numpy as np
 from gymnasium import spaces
 
 if TYPE_CHECKING:
-    from dualgraph.decision import Decision
-    from dualgraph.scenario import Scenario
-    from dualgraph.timeline import Timeline
+    from dualgraph.physics.decision import Decision
+    from dualgraph.physics.scenario import Scenario
+    from dualgraph.physics.timeline import Timeline
 
 # ---------------------------------------------------------------------------------------------- scaling
 POS_SCALE = 100.0  # m (area side)

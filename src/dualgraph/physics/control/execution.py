@@ -1,4 +1,5 @@
-"""Kinematic execution of an allocation's plan (paper Sec. IV-B, application case), :mod:`dualgraph.control`.
+"""Kinematic execution of an allocation's plan (paper Sec. IV-B, application case),
+:mod:`dualgraph.physics.control`.
 
 The UAVs fly the outcome's plan under PD + CBF safety filter; the compute stage is re-timed on the kinematic
 sensing times; each task's image frames are given to its computing UAVs by the split ratios.
@@ -14,13 +15,13 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from dualgraph.control import ControlConfig, Reference, Trajectory, control_step, integrate
-from dualgraph.timeline import Block
+from dualgraph.physics.control.dynamics import ControlConfig, Reference, Trajectory, control_step, integrate
+from dualgraph.physics.timeline.engine import Block
 
 if TYPE_CHECKING:
-    from dualgraph.decision import Decision
-    from dualgraph.scenario import Scenario
-    from dualgraph.timeline import Outcome
+    from dualgraph.physics.decision import Decision
+    from dualgraph.physics.scenario import Scenario
+    from dualgraph.physics.timeline.engine import Outcome
 
 
 class FrameRange(NamedTuple):
@@ -132,7 +133,8 @@ def execute(
     normally >= the timeline's; it can be shorter only by the arrival tolerance and by FCFS re-orderings.
 
     Args:
-        scenario, decision, outcome: the plan (``outcome`` from :func:`dualgraph.simulate` of ``decision``).
+        scenario, decision, outcome: the plan (``outcome`` from :func:`dualgraph.physics.timeline.simulate`
+            of ``decision``).
         dt: control step (s); overrides ``config.dt``. config: gains and safety constants.
         frame_size: Mbit per image frame. t_max: stop the flight here (default ``3 T_timeline + 120`` s).
     """

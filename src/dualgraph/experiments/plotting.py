@@ -20,7 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from dualgraph.evaluation import mean_ci
-from dualgraph.merging import merge_experiment, read_rows
+from dualgraph.experiments.merging import merge_experiment, read_rows
 
 COLORS = {
     "Proposed": "#d62728",

@@ -1,0 +1,1 @@
+"""Command line: ``python -m dualgraph ...`` and the ``dualgraph`` script (all argparse lives here)."""

@@ -1,0 +1,51 @@
+"""``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from typing import Any
+
+from dualgraph.baselines import METHOD_NAMES, Method
+from dualgraph.evaluation import solve_files
+from dualgraph.physics.errors import ValidationError
+
+
+def _cmd_solve(args: argparse.Namespace) -> None:
+    kwargs: dict[str, Any] = {}
+    if args.method == "policy":
+        if not args.checkpoint:
+            raise ValidationError("--checkpoint", "is required with --method policy")
+        if not os.path.exists(args.checkpoint):
+            raise ValidationError("--checkpoint", f"{args.checkpoint}: no such file")
+        from dualgraph.nn.method import PolicyMethod  # torch is imported only here
+
+        method: str | Method = PolicyMethod.from_checkpoint(
+            args.checkpoint, mode="greedy", k=args.k, seed=args.seed
+        )
+        for line in solve_files(args.files, method, allocator=args.allocator):
+            print(json.dumps(line))
+        return
+    if args.method == "random":
+        kwargs["rng"] = args.seed
+    if args.method == "oracle":
+        kwargs["n_jobs"] = args.jobs
+    for line in solve_files(args.files, args.method, allocator=args.allocator, **kwargs):
+        print(json.dumps(line))
+
+
+def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
+    p = subparsers.add_parser("solve", help="decide scenario files with a baseline; one JSON line per file")
+    p.add_argument("files", nargs="+", metavar="FILE", help="scenario JSON (§9), or a case file holding one")
+    p.add_argument("--method", choices=(*METHOD_NAMES, "policy"), default="greedy")
+    p.add_argument("--checkpoint", help="trained policy checkpoint (with --method policy)")
+    p.add_argument(
+        "--k", type=int, default=4, help="best-of-K candidates of the policy (predictor selection)"
+    )
+    p.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random method")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes of the oracle")
+    p.set_defaults(func=_cmd_solve)
+    return p

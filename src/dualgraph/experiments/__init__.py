@@ -1,0 +1,56 @@
+"""Experiment runs: variants and jobs, provenance, the model store, prediction accuracy, task graphs;
+merging and plotting in submodules."""
+
+from __future__ import annotations
+
+from dualgraph.experiments.core import (
+    BASELINE_LABELS,
+    CURVE_COLUMNS,
+    CURVE_METRICS,
+    LIBRARIES,
+    METADATA,
+    ScalarLog,
+    Variant,
+    accuracy_summary,
+    clear_job,
+    curve_rows,
+    dag_layers,
+    git_info,
+    is_finished,
+    job_name,
+    library_versions,
+    model_key,
+    prediction_rows,
+    read_scalar_log,
+    task_graph_examples,
+    task_graph_stats,
+    train_or_load,
+    write_json,
+    write_metadata,
+)
+
+__all__ = [
+    "BASELINE_LABELS",
+    "CURVE_COLUMNS",
+    "CURVE_METRICS",
+    "LIBRARIES",
+    "METADATA",
+    "ScalarLog",
+    "Variant",
+    "accuracy_summary",
+    "clear_job",
+    "curve_rows",
+    "dag_layers",
+    "git_info",
+    "is_finished",
+    "job_name",
+    "library_versions",
+    "model_key",
+    "prediction_rows",
+    "read_scalar_log",
+    "task_graph_examples",
+    "task_graph_stats",
+    "train_or_load",
+    "write_json",
+    "write_metadata",
+]

@@ -1,0 +1,40 @@
+"""Control (paper Sec. II-B): double-integrator UAVs, PD tracking, the CBF safety filter
+(:mod:`~dualgraph.physics.control.dynamics`) and the kinematic plan executor
+(:mod:`~dualgraph.physics.control.execution`)."""
+
+from __future__ import annotations
+
+from dualgraph.physics.control.dynamics import (
+    ControlConfig,
+    Reference,
+    Trajectory,
+    cbf_halfplanes,
+    control_step,
+    deadlock_bias,
+    fly,
+    integrate,
+    nominal_control,
+    project_control,
+    project_control_cvxpy,
+    safety_filter,
+)
+from dualgraph.physics.control.execution import Execution, FrameRange, assign_frames, execute
+
+__all__ = [
+    "ControlConfig",
+    "Execution",
+    "FrameRange",
+    "Reference",
+    "Trajectory",
+    "assign_frames",
+    "cbf_halfplanes",
+    "control_step",
+    "deadlock_bias",
+    "execute",
+    "fly",
+    "integrate",
+    "nominal_control",
+    "project_control",
+    "project_control_cvxpy",
+    "safety_filter",
+]
