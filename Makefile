@@ -23,7 +23,16 @@ train: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest
+
+# Static checks only (no tests): ruff, the import-layer contracts (pyproject [tool.importlinter]) and mypy on
+# the physical model.
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(VENV)/bin/lint-imports
+	$(PY) -m mypy src/dualgraph/physics
 
 bench: $(STAMP)
 	$(PY) scripts/bench_core.py

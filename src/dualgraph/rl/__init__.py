@@ -1,0 +1,1 @@
+"""Training (torch): PPO, the three-stage trainer and plain-data checkpoints."""
