@@ -13,7 +13,8 @@ from dualgraph.baselines import (
     make_method,
     objective,
 )
-from dualgraph.baselines.methods import _decision, _OracleJob, _RateCache
+from dualgraph.baselines.base import _decision
+from dualgraph.baselines.oracle import _OracleJob, _RateCache
 from dualgraph.baselines.rules import (
     SPLIT_RULES,
     TOPOLOGY_RULES,

@@ -1,33 +1,84 @@
-"""Non-learning baselines (DESIGN.md §7) behind one interface, :class:`Method`; :func:`make_method` by
-name."""
+"""Non-learning baselines (DESIGN.md §7): Greedy (paper), nearest distance, resource priority, random,
+HEFT-style list scheduling and an exhaustive-assignment oracle. numpy only (no torch / gymnasium).
+
+One interface: a method has a ``name`` and ``decide(scenario, timeline=None) -> Decision``. ``timeline=None``
+is the t = 0 state; otherwise the method decides the pending tasks ``timeline.unstarted`` from the state at
+``timeline.now`` (UAV positions ``timeline.pos``, availability ``omega_sen`` / ``omega_cmp``, known finishes)
+and copies the assignment of started tasks from ``timeline.assign`` (their split rows are rebuilt by the
+method's rule so that the decision validates under the new topology; the timeline ignores them anyway).
+``act(env)`` / ``__call__(obs, env)`` turn the decision into an env action via ``decision_to_action``.
+
+Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines.rules`):
+
+- **Task order**: a topological order of the pending tasks, lowest index first among the ready ones (Kahn).
+- **Candidate evaluation** (Greedy, HEFT): the *partial* decision (started tasks, the pending tasks placed so
+  far and the candidate) is simulated from the current timeline state with the other pending tasks held
+  back; the candidate's score is its finish time ``F_m`` (ties: the partial makespan, then lower UAV index).
+  Rates: ``rates="allocate"`` (default: :func:`dualgraph.physics.allocation.allocate` on the loads of the
+      partial
+  decision's pending tasks, as the env allocates; N M calls per decision, ~17 ms for Greedy at N = 5, M = 6)
+  or ``rates="estimate"`` (:func:`~dualgraph.baselines.rules.estimate_rates`, equal share of B and P per
+  retained out-link; ~10x faster, slightly worse decisions).
+- **Greedy**: order above; the (A, X) of its :class:`DecisionRule` (default ``scored`` topology, ``mean``
+  split, as in the paper).
+- **Nearest**: each task to the UAV nearest to the task circle, measured from where the UAV will be after its
+  earlier tasks (its current job's waypoint ``timeline.pos``, then the waypoint of each task given to it in
+  this decision); ties: lower index.
+- **Resource priority**: each task to ``argmax_i r_i / (1 + load_penalty * n_i)`` with ``r_i`` the resource
+  score and ``n_i`` the tasks already on UAV i (given in this decision, or started and not finished at
+  ``now``); ``load_penalty = 1`` (so a UAV with twice the score takes about twice the tasks).
+- **Random**: uniform assignment, random connected topology, Dirichlet(1) split; ``reset(seed)`` re-seeds it
+  per episode from ``(base_seed, seed)``.
+- **HEFT**: upward rank ``rank(m) = w_m + max_{s in succ(m)} rank(s)`` with ``w_m`` the mean over UAVs of
+  sensing plus computing time ``L_m / rho_i + kappa_i c_m L_m / f_i`` (no inter-task data, so no edge cost);
+  tasks by decreasing rank among the ready ones; each to the (UAV, split rule in local/mean/aware) with the
+  earliest candidate finish time; ``scored`` topology.
+- **Oracle**: every assignment of the pending tasks (``N^P``), each under a fixed :class:`DecisionRule`,
+  simulated to the end from the current state with rates from ``allocate`` (loads of the pending tasks);
+  best ``w_success * N_succ - w_time * T_total`` (eq. eqTerminalReward's terminal part; ties: lower makespan,
+  then the first assignment in lexicographic order). Deterministic for any ``n_jobs``. It is optimal over Y
+  for its rule only, and assumes the decision is kept to the end (no later reconfiguration): HEFT, which
+  also picks the split, can beat it. The rule defaults to Greedy's, so Greedy's decision is one of those it
+  scores and its objective is never lower.
+"""
 
 from __future__ import annotations
 
-from dualgraph.baselines.methods import (
-    HEFT,
-    METHOD_NAMES,
-    RATE_MODES,
-    Greedy,
-    Method,
-    Nearest,
-    Oracle,
-    RandomBaseline,
-    ResourcePriority,
-    make_method,
-)
+from typing import Any
+
+from dualgraph.baselines.base import METHOD_NAMES, RATE_MODES, Method
+from dualgraph.baselines.greedy import Greedy
+from dualgraph.baselines.heft import HEFT
+from dualgraph.baselines.oracle import Oracle
 from dualgraph.baselines.rules import DecisionRule, objective
+from dualgraph.baselines.simple import Nearest, RandomBaseline, ResourcePriority
 
 __all__ = [
-    "DecisionRule",
-    "Greedy",
     "HEFT",
     "METHOD_NAMES",
+    "RATE_MODES",
+    "DecisionRule",
+    "Greedy",
     "Method",
     "Nearest",
     "Oracle",
-    "RATE_MODES",
     "RandomBaseline",
     "ResourcePriority",
     "make_method",
     "objective",
 ]
+
+
+def make_method(name: str, **kwargs: Any) -> Method:
+    """Build a baseline by name (:data:`METHOD_NAMES`); ``kwargs`` go to its constructor."""
+    classes = {
+        "greedy": Greedy,
+        "nearest": Nearest,
+        "resource": ResourcePriority,
+        "random": RandomBaseline,
+        "heft": HEFT,
+        "oracle": Oracle,
+    }
+    if name not in classes:
+        raise ValueError(f"method: must be one of {METHOD_NAMES}, got {name!r}")
+    return classes[name](**kwargs)

@@ -1,100 +1,20 @@
-"""Evaluation of decision methods on fixed test seeds (DESIGN.md §8): episodes, metrics, 95 % CI, CSV, and
-the scenario
-files of the ``solve`` command.
-
-- **Test seeds**: :data:`TEST_SEEDS` = ``10_000_000 + k``, ``k = 0..99`` (:func:`eval_seeds` for more);
-  training uses seeds in ``[0, 10_000_000)`` (:data:`TRAIN_SEED_LIMIT`), so the two never overlap. The
-  scenario of a seed is ``generate_scenario(np.random.default_rng(seed), n_uavs, n_tasks, complexity)``, the
-  same for every method and for both modes.
-- **Modes**: ``through_env=True`` (default) runs the episode in :class:`dualgraph.env.UAVTaskAllocationEnv`
-  (``options={"scenario": ...}``), so the decision epochs and reconfiguration are the env's
-  (``reconfigure`` True / False); ``through_env=False`` decides once at t = 0 and calls
-  :func:`dualgraph.physics.timeline.simulate` (the same result as the env with ``reconfigure=False``).
-- **Metrics** of one episode (:class:`EpisodeRecord`): ``n_success``, ``weighted_success``, ``makespan``,
-  ``mean_completion`` (mean task finish time), ``comm_utilisation``, ``queue_length`` (mean over UAVs of
-  ``Outcome.max_queue``), ``split_ratio`` (``Outcome.split_ratio``), ``reconfigurations`` (decisions after the
-  first, the env's count), ``plan_changes`` (epochs after the first at which the decision for the pending
-  tasks differed from the previous decision's), ``n_decisions``, ``infeasible_allocations``, ``objective``
-  (``omega1 N_succ - omega2 T_total``), ``reward`` (episode return incl. connectivity penalties) and
-  ``decision_time`` (mean wall-clock seconds per decision: the only non-deterministic field).
-- **Communication resource utilisation**: for one allocation, the mean over transmitters (UAVs with a retained
-  out-link) of ``sum_j p_ij / P_max,i`` (final powers after the residual distribution, the allocation of the
-  pending tasks' loads as the env computes it); per episode, the mean over its decisions (0 without links).
-- **Aggregation**: mean and a two-sided 95 % confidence interval ``mean ± t_{0.975, n-1} s / sqrt(n)`` (sample
-  standard deviation, Student t from scipy.stats); the half width is NaN for n < 2.
-"""
+"""Episodes of a method on scenarios, through the env or one-shot, measured as :class:`EpisodeRecord` rows
+(the metrics are defined in :mod:`dualgraph.evaluation`)."""
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import json
 import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from dualgraph.baselines import Method, make_method, objective
+from dualgraph.evaluation.records import EpisodeRecord
+from dualgraph.evaluation.seeds import TEST_SEEDS, scenario_for_seed
 from dualgraph.physics.decision import Decision, pending_loads
-from dualgraph.physics.errors import ValidationError, require_mapping
-from dualgraph.physics.generator import generate_scenario
 from dualgraph.physics.scenario import Scenario
-
-TRAIN_SEED_LIMIT = 10_000_000
-TEST_SEED_BASE = 10_000_000
-
-
-def eval_seeds(n: int = 100, start: int = 0) -> tuple[int, ...]:
-    """``n`` test seeds ``10_000_000 + k``, ``k = start .. start + n - 1`` (disjoint from training seeds)."""
-    return tuple(TEST_SEED_BASE + k for k in range(start, start + n))
-
-
-TEST_SEEDS = eval_seeds(100)
-VALIDATION_SEED_BASE = 9_000_000  # model selection during training; never used for reported results
-
-
-def validation_seeds(n: int = 20) -> tuple[int, ...]:
-    """``n`` validation seeds ``9_000_000 + k``: disjoint from the test seeds; their scenarios are built by
-    :func:`scenario_for_seed`, not drawn from a training env's stream."""
-    return tuple(VALIDATION_SEED_BASE + k for k in range(n))
-
-
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """One (method, scenario) episode; see the module docstring for the metric definitions."""
-
-    method: str
-    seed: int
-    n_uavs: int
-    n_tasks: int
-    complexity: float
-    reconfigure: bool
-    n_success: int
-    weighted_success: float
-    makespan: float
-    mean_completion: float
-    comm_utilisation: float
-    queue_length: float
-    split_ratio: float
-    reconfigurations: int
-    plan_changes: int
-    n_decisions: int
-    infeasible_allocations: int
-    objective: float
-    reward: float
-    decision_time: float
-
-
-METRICS = tuple(f.name for f in dataclasses.fields(EpisodeRecord))[6:]
-GROUP_BY = ("method", "n_uavs", "n_tasks", "complexity", "reconfigure")
-
-
-def scenario_for_seed(seed: int, n_uavs: int = 5, n_tasks: int = 6, complexity: float = 0.5) -> Scenario:
-    """The test scenario of ``seed`` (the generator's draw order fixes it)."""
-    return generate_scenario(np.random.default_rng(seed), n_uavs, n_tasks, complexity)
 
 
 def utilisation(scenario: Scenario, alloc: Any) -> float:
@@ -282,111 +202,4 @@ def evaluate(
                                 omega=omega,
                             )  # fmt: skip
                         )
-    return out
-
-
-# ---------------------------------------------------------------------------------------------- aggregation
-def mean_ci(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float]:
-    """``(mean, half width)`` of the two-sided Student-t interval; half width NaN for fewer than 2 values."""
-    from scipy import stats
-
-    x = np.asarray(values, dtype=float)
-    if len(x) == 0:
-        return math.nan, math.nan
-    mean = float(x.mean())
-    if len(x) < 2:
-        return mean, math.nan
-    t = float(stats.t.ppf(0.5 + confidence / 2.0, len(x) - 1))
-    return mean, t * float(x.std(ddof=1)) / math.sqrt(len(x))
-
-
-def aggregate(
-    records: Iterable[EpisodeRecord | Mapping[str, Any]],
-    by: Sequence[str] = GROUP_BY,
-    metrics: Sequence[str] = METRICS,
-    confidence: float = 0.95,
-) -> list[dict[str, Any]]:
-    """One row per group: the ``by`` keys, ``n``, and per metric ``<metric>_mean``, ``<metric>_ci`` (half
-    width), ``<metric>_lo``, ``<metric>_hi``. Groups in first-seen order."""
-    groups: dict[tuple, list[Mapping[str, Any]]] = {}
-    for r in records:
-        d = dataclasses.asdict(r) if dataclasses.is_dataclass(r) else r
-        groups.setdefault(tuple(d[k] for k in by), []).append(d)
-    rows = []
-    for key, rs in groups.items():
-        row: dict[str, Any] = dict(zip(by, key, strict=True))
-        row["n"] = len(rs)
-        for m in metrics:
-            mean, half = mean_ci([float(r[m]) for r in rs], confidence)
-            row.update({f"{m}_mean": mean, f"{m}_ci": half, f"{m}_lo": mean - half, f"{m}_hi": mean + half})
-        rows.append(row)
-    return rows
-
-
-def write_csv(rows: Iterable[EpisodeRecord | Mapping[str, Any]], path: str) -> None:
-    """Write records or aggregate rows as CSV with a header (columns of the first row)."""
-    dicts = [dataclasses.asdict(r) if dataclasses.is_dataclass(r) else dict(r) for r in rows]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        if not dicts:
-            return
-        w = csv.DictWriter(fh, fieldnames=list(dicts[0]))
-        w.writeheader()
-        w.writerows(dicts)
-
-
-def read_records(path: str) -> list[EpisodeRecord]:
-    """Read a CSV written by :func:`write_csv` from :class:`EpisodeRecord` s back into records."""
-    conv = {"int": int, "float": float, "str": str, "bool": lambda s: s == "True"}
-    types = {f.name: conv[str(f.type)] for f in dataclasses.fields(EpisodeRecord)}
-    with open(path, newline="", encoding="utf-8") as fh:
-        return [EpisodeRecord(**{k: types[k](v) for k, v in row.items()}) for row in csv.DictReader(fh)]
-
-
-# ---------------------------------------------------------------------------------------------- solve command
-def _load_scenario(path: str) -> Scenario:
-    try:
-        with open(path, encoding="utf-8") as fh:
-            raw = json.load(fh)
-    except FileNotFoundError:
-        raise ValidationError(path, "no such file") from None
-    except json.JSONDecodeError as e:
-        raise ValidationError(path, f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
-    if isinstance(raw, dict) and "scenario" in raw and "uavs" not in raw:  # a case file
-        raw = raw["scenario"]
-    require_mapping(raw, "", ())
-    try:
-        return Scenario.from_dict(raw)
-    except ValidationError as e:
-        raise ValidationError(f"{path}: {e.field}", e.reason) from None
-
-
-def solve_files(
-    paths: Sequence[str], method: str | Method, allocator: str = "kkt", **method_kwargs: Any
-) -> list[dict[str, Any]]:
-    """Decide each scenario file with ``method`` at t = 0, allocate and simulate.
-
-    Returns:
-        Per file ``{"file", "method", "decision" (§9), "rates" (§9 list), "feasible", "outcome"}``.
-    """
-    from dualgraph.physics.allocation import allocate
-    from dualgraph.physics.timeline.simulate import simulate
-
-    meth = make_method(method, **method_kwargs) if isinstance(method, str) else method
-    out = []
-    for path in paths:
-        sc = _load_scenario(path)
-        meth.reset(0)
-        dec = meth.decide(sc)
-        alloc = allocate(sc, dec, method=allocator)
-        res = simulate(sc, dec, rates=alloc.rates)
-        out.append(
-            {
-                "file": str(path),
-                "method": meth.name,
-                "decision": dec.to_dict(),
-                "rates": alloc.rates_list(),
-                "feasible": alloc.feasible,
-                "outcome": res.to_dict(),
-            }
-        )
     return out

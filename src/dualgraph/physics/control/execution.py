@@ -16,12 +16,12 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from dualgraph.physics.control.dynamics import ControlConfig, Reference, Trajectory, control_step, integrate
-from dualgraph.physics.timeline.engine import Block
+from dualgraph.physics.timeline.outcome import Block
 
 if TYPE_CHECKING:
     from dualgraph.physics.decision import Decision
     from dualgraph.physics.scenario import Scenario
-    from dualgraph.physics.timeline.engine import Outcome
+    from dualgraph.physics.timeline.outcome import Outcome
 
 
 class FrameRange(NamedTuple):

@@ -3,7 +3,8 @@ and a slow reference implementation for equivalence tests."""
 
 from __future__ import annotations
 
-from dualgraph.physics.timeline.engine import FLIGHT_MODELS, Block, Outcome, Timeline, flight_time, waypoint
+from dualgraph.physics.timeline.engine import FLIGHT_MODELS, Timeline, flight_time, waypoint
+from dualgraph.physics.timeline.outcome import Block, Outcome
 from dualgraph.physics.timeline.simulate import check_rates, parse_rates, rates_to_list, simulate
 
 __all__ = [

@@ -15,7 +15,8 @@ from dualgraph.physics.errors import (
     require_number,
 )
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline.engine import Outcome, Timeline
+from dualgraph.physics.timeline.engine import Timeline
+from dualgraph.physics.timeline.outcome import Outcome
 
 
 def simulate(

@@ -1,0 +1,63 @@
+"""HEFT-style list scheduling: upward rank, earliest candidate finish time over (UAV, split rule)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from dualgraph.baselines.base import Method, _Partial
+from dualgraph.baselines.rules import (
+    estimate_rates,
+    make_topology,
+    neighbours,
+    pending_order,
+    split_row,
+)
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline
+
+
+class HEFT(Method):
+    """HEFT-style list scheduling: decreasing upward rank, earliest finish over (UAV, split rule)."""
+
+    name = "heft"
+
+    def __init__(
+        self,
+        topology: str = "scored",
+        splits: Sequence[str] = ("local", "mean", "aware"),
+        rates: str = "allocate",
+        allocator: str = "kkt",
+    ):
+        self.topology, self.splits = topology, tuple(splits)
+        self.rates, self.allocator = rates, allocator
+
+    @staticmethod
+    def upward_rank(scenario: Scenario, tasks: Sequence[int] | None = None) -> list[float]:
+        """``rank(m) = w_m + max_{s in succ(m)} rank(s)`` over ``tasks`` (default all), 0 for the others."""
+        ua, ta = scenario.uav_array, scenario.task_array
+        tasks = range(scenario.n_tasks) if tasks is None else tasks
+        keep = set(tasks)
+        w = ta[:, 3:4] / ua[None, :, 4] + ua[None, :, 8] * ta[:, 4:5] * ta[:, 3:4] / ua[None, :, 7]  # [M, N]
+        w_bar = w.mean(axis=1)
+        rank = [0.0] * scenario.n_tasks
+        for m in reversed(pending_order(scenario, sorted(keep))):
+            rank[m] = float(w_bar[m]) + max((rank[s] for s in scenario.succs[m] if s in keep), default=0.0)
+        return rank
+
+    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        topo = make_topology(scenario, self.topology)
+        nb = neighbours(scenario.n_uavs, topo)
+        est = estimate_rates(scenario, topo)
+        part = _Partial(scenario, timeline, topo, self.rates, self.allocator)
+        rank = self.upward_rank(scenario, part.pending)
+        for m in pending_order(scenario, part.pending, priority=[-r for r in rank]):
+            best = None
+            for i in range(scenario.n_uavs):
+                for k, rule in enumerate(self.splits):
+                    row = split_row(scenario, rule, m, i, nb, est)
+                    key = (*part.try_(m, i, row), i, k, row)
+                    if best is None or key[:4] < best[:4]:
+                        best = key
+            part.commit(m, best[2], best[4])
+        return Decision(assign=tuple(part.assign), topology=topo, split=tuple(part.split))

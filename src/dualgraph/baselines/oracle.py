@@ -1,0 +1,154 @@
+"""The exhaustive-assignment oracle: every assignment of the pending tasks under one decision rule, simulated
+to the end (see :mod:`dualgraph.baselines`)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+from dualgraph.baselines.base import RATE_MODES, Method, _decision, _state
+from dualgraph.baselines.rules import (
+    DecisionRule,
+    Pairs,
+    Row,
+    estimate_rates,
+    fork_timeline,
+    objective,
+    pending_rates,
+)
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline
+
+
+# ---------------------------------------------------------------------------------------------- oracle
+@dataclass(frozen=True)
+class _OracleJob:
+    scenario: Scenario
+    base: Timeline
+    pending: tuple[int, ...]
+    fixed: tuple[int, ...]
+    topo: Pairs
+    rows: tuple[tuple[Row, ...], ...]
+    w_success: float
+    w_time: float
+    rates: str
+    allocator: str
+
+    def assign(self, k: int) -> list[int]:
+        """The k-th assignment in lexicographic order (first pending task most significant)."""
+        n = self.scenario.n_uavs
+        out = list(self.fixed)
+        for m in reversed(self.pending):
+            k, out[m] = divmod(k, n)
+        return out
+
+
+class _RateCache:
+    """``allocate`` rates per transmitter, keyed by the pending tasks it senses.
+
+    The allocation decomposes by transmitter: with a fixed topology the optimal bandwidths do not depend on
+    the loads, and the residual distribution of UAV i depends only on its own out-link loads, which under a
+    :class:`DecisionRule` are a function of the set of tasks i senses. So ``N 2^P`` allocator calls replace
+    ``N^P``; the rates are the same numbers as one ``allocate`` call on the whole decision (tested).
+    """
+
+    def __init__(self, job: _OracleJob):
+        self.job = job
+        self.cache: dict[tuple[int, tuple[int, ...]], dict[tuple[int, int], float]] = {}
+
+    def rates(self, assign: Sequence[int]) -> dict[tuple[int, int], float]:
+        job = self.job
+        out: dict[tuple[int, int], float] = {}
+        for i in range(job.scenario.n_uavs):
+            key = (i, tuple(m for m in job.pending if assign[m] == i))
+            r = self.cache.get(key)
+            if r is None:
+                sub = list(job.fixed)
+                for m in key[1]:
+                    sub[m] = i
+                dec = _decision(job.topo, job.rows, sub)
+                full = pending_rates(job.scenario, dec, key[1], job.allocator)
+                r = {lk: v for lk, v in full.items() if lk[0] == i}
+                self.cache[key] = r
+            out.update(r)
+        return out
+
+
+def _oracle_chunk(job: _OracleJob, start: int, stop: int) -> tuple[float, float, int]:
+    """Best ``(-objective, makespan, k)`` over assignments ``k`` in ``[start, stop)``."""
+    est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
+    cache = _RateCache(job)
+    best = (math.inf, math.inf, -1)
+    for k in range(start, stop):
+        assign = job.assign(k)
+        split = [job.rows[m][i] for m, i in enumerate(assign)]
+        tl = fork_timeline(job.base)
+        tl.apply(assign, split, est if est is not None else cache.rates(assign))
+        tl.run()
+        out = tl.outcome()
+        key = (-objective(out, job.w_success, job.w_time), out.makespan, k)
+        if key < best:
+            best = key
+    return best
+
+
+class Oracle(Method):
+    """Exhaustive assignment search under a fixed (A, X) rule (DESIGN.md §7), for ``n_tasks <= max_tasks``.
+
+    Args:
+        rule: the topology / split rule (default: Greedy's, ``scored`` + ``mean``).
+        max_tasks: largest ``n_tasks`` accepted (``ValueError`` above it).
+        n_jobs: worker processes (``ProcessPoolExecutor``); the result does not depend on it.
+        w_success, w_time: ``omega_1``, ``omega_2`` of the objective.
+        rates: ``"allocate"`` (default: the rates of the env and of
+            :func:`~dualgraph.physics.timeline.simulate`) or
+            ``"estimate"``.
+        allocator: the allocator method.
+    """
+
+    name = "oracle"
+
+    def __init__(
+        self,
+        rule: DecisionRule | None = None,
+        max_tasks: int = 6,
+        n_jobs: int = 1,
+        w_success: float = 1.0,
+        w_time: float = 0.05,
+        rates: str = "allocate",
+        allocator: str = "kkt",
+    ):
+        if rates not in RATE_MODES:
+            raise ValueError(f"rates: must be one of {RATE_MODES}, got {rates!r}")
+        if n_jobs < 1:
+            raise ValueError(f"n_jobs: must be >= 1, got {n_jobs}")
+        self.rule = rule or DecisionRule()
+        self.max_tasks, self.n_jobs = max_tasks, n_jobs
+        self.w_success, self.w_time = w_success, w_time
+        self.rates, self.allocator = rates, allocator
+
+    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        if scenario.n_tasks > self.max_tasks:
+            raise ValueError(
+                f"n_tasks: the oracle enumerates N^M assignments and accepts M <= {self.max_tasks} "
+                f"(max_tasks), got {scenario.n_tasks}"
+            )
+        base, pending, fixed = _state(scenario, timeline)
+        topo, rows = self.rule.table(scenario)
+        job = _OracleJob(
+            scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
+            self.w_success, self.w_time, self.rates, self.allocator,
+        )  # fmt: skip
+        total = scenario.n_uavs ** len(pending)
+        if self.n_jobs == 1 or total < 2 * self.n_jobs:
+            best = _oracle_chunk(job, 0, total)
+        else:
+            n_chunks = self.n_jobs  # one rate cache per chunk: few large chunks
+            bounds = [total * c // n_chunks for c in range(n_chunks + 1)]
+            with ProcessPoolExecutor(max_workers=self.n_jobs) as ex:
+                best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:]))
+        return _decision(topo, rows, job.assign(best[2]))

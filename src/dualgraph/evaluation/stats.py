@@ -1,0 +1,50 @@
+"""Aggregation: mean and two-sided confidence interval (Student t), per-group summaries of episode records."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from dualgraph.evaluation.records import GROUP_BY, METRICS, EpisodeRecord
+
+
+# ---------------------------------------------------------------------------------------------- aggregation
+def mean_ci(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float]:
+    """``(mean, half width)`` of the two-sided Student-t interval; half width NaN for fewer than 2 values."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan
+    mean = float(x.mean())
+    if len(x) < 2:
+        return mean, math.nan
+    t = float(stats.t.ppf(0.5 + confidence / 2.0, len(x) - 1))
+    return mean, t * float(x.std(ddof=1)) / math.sqrt(len(x))
+
+
+def aggregate(
+    records: Iterable[EpisodeRecord | Mapping[str, Any]],
+    by: Sequence[str] = GROUP_BY,
+    metrics: Sequence[str] = METRICS,
+    confidence: float = 0.95,
+) -> list[dict[str, Any]]:
+    """One row per group: the ``by`` keys, ``n``, and per metric ``<metric>_mean``, ``<metric>_ci`` (half
+    width), ``<metric>_lo``, ``<metric>_hi``. Groups in first-seen order."""
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for r in records:
+        d = dataclasses.asdict(r) if dataclasses.is_dataclass(r) else r
+        groups.setdefault(tuple(d[k] for k in by), []).append(d)
+    rows = []
+    for key, rs in groups.items():
+        row: dict[str, Any] = dict(zip(by, key, strict=True))
+        row["n"] = len(rs)
+        for m in metrics:
+            mean, half = mean_ci([float(r[m]) for r in rs], confidence)
+            row.update({f"{m}_mean": mean, f"{m}_ci": half, f"{m}_lo": mean - half, f"{m}_hi": mean + half})
+        rows.append(row)
+    return rows
