@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from dualgraph.physics import allocation as al
 from dualgraph.physics.allocation import allocate, allocate_arrays, link_loads
+from dualgraph.physics.allocation import arrays as ala
 from dualgraph.physics.allocation import cvx as alc
 from dualgraph.physics.allocation import kkt as alk
 from dualgraph.physics.channel import pmin_derivative
@@ -325,9 +326,9 @@ def test_kkt_imports_neither_cvxpy_nor_torch_nor_gymnasium():
 # ---------------------------------------------------------------------------------------------- fast paths
 def _paths(monkeypatch, fn):
     """``fn()`` on the plain-float path (any size) and on the numpy vectorised path."""
-    monkeypatch.setattr(al, "_SMALL_LINKS", 10**6)
+    monkeypatch.setattr(ala, "_SMALL_LINKS", 10**6)
     scalar = fn()
-    monkeypatch.setattr(al, "_SMALL_LINKS", 0)
+    monkeypatch.setattr(ala, "_SMALL_LINKS", 0)
     vector = fn()
     monkeypatch.undo()
     return scalar, vector
@@ -404,7 +405,7 @@ def test_random_arrays_scalar_and_vectorised_paths_agree_stressed(seed, n_links,
 @pytest.mark.parametrize("k", range(len(CASES)))
 def test_golden_on_the_vectorised_path(monkeypatch, k):
     sc, dec, exp = _case(k)
-    monkeypatch.setattr(al, "_SMALL_LINKS", 0)
+    monkeypatch.setattr(ala, "_SMALL_LINKS", 0)
     a = allocate(sc, dec)
     assert {str(i): v for i, v in a.min_power.items()} == pytest.approx(exp["min_power"], rel=1e-6)
     assert [r["rate"] for r in a.rates_list()] == pytest.approx([r["rate"] for r in exp["rates"]], rel=1e-6)
