@@ -22,7 +22,6 @@ from dualgraph.baselines.rules import (
     estimate_rates,
     fork_timeline,
     hold_back,
-    is_connected,
     make_topology,
     neighbours,
     pending_order,
@@ -33,6 +32,7 @@ from dualgraph.baselines.rules import (
 from dualgraph.physics.allocation import allocate
 from dualgraph.physics.decision import mean_split_decision
 from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.objective import is_connected
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 from dualgraph.physics.timeline.simulate import simulate

@@ -14,8 +14,8 @@ from gymnasium.utils.env_checker import check_env, data_equivalence
 import dualgraph.env.environment as env_mod
 from dualgraph import Decision, Scenario, generate_scenario, simulate
 from dualgraph.env import ENV_ID, UAVTaskAllocationEnv
-from dualgraph.env.observation import algebraic_connectivity
 from dualgraph.physics.decision import local_decision, mean_split_decision
+from dualgraph.physics.objective import algebraic_connectivity
 
 
 def scenario(seed: int = 0, n_uavs: int = 5, n_tasks: int = 6, complexity: float = 0.5) -> Scenario:
@@ -253,9 +253,9 @@ def test_connectivity_penalty():
 
 
 def test_algebraic_connectivity():
-    assert algebraic_connectivity([(0, 1), (1, 2)], 3) == pytest.approx(1.0)
-    assert algebraic_connectivity([(0, 1)], 3) == pytest.approx(0.0, abs=1e-12)
-    assert algebraic_connectivity([], 1) == 0.0
+    assert algebraic_connectivity(3, [(0, 1), (1, 2)]) == pytest.approx(1.0)
+    assert algebraic_connectivity(3, [(0, 1)]) == pytest.approx(0.0, abs=1e-12)
+    assert algebraic_connectivity(1, []) == 0.0
 
 
 # ---------------------------------------------------------------------------------------------- actions

@@ -50,8 +50,9 @@ from dualgraph.baselines.base import METHOD_NAMES, RATE_MODES, Method
 from dualgraph.baselines.greedy import Greedy
 from dualgraph.baselines.heft import HEFT
 from dualgraph.baselines.oracle import Oracle
-from dualgraph.baselines.rules import DecisionRule, objective
+from dualgraph.baselines.rules import DecisionRule
 from dualgraph.baselines.simple import Nearest, RandomBaseline, ResourcePriority
+from dualgraph.physics.objective import objective
 
 __all__ = [
     "HEFT",

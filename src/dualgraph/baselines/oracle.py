@@ -16,10 +16,10 @@ from dualgraph.baselines.rules import (
     Row,
     estimate_rates,
     fork_timeline,
-    objective,
     pending_rates,
 )
 from dualgraph.physics.decision import Decision
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, objective
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 
@@ -117,8 +117,8 @@ class Oracle(Method):
         rule: DecisionRule | None = None,
         max_tasks: int = 6,
         n_jobs: int = 1,
-        w_success: float = 1.0,
-        w_time: float = 0.05,
+        w_success: float = DEFAULT_WEIGHTS.success,
+        w_time: float = DEFAULT_WEIGHTS.time,
         rates: str = "allocate",
         allocator: str = "kkt",
     ):

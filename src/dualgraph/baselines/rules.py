@@ -1,5 +1,5 @@
 """Topology and split rules shared by the baselines (DESIGN.md §7), and the timeline-state helpers they use
-(fork, hold back, pending order, pending-load rates, objective); numpy only.
+(fork, hold back, pending order, pending-load rates); numpy only.
 
 Pinned rules (all deterministic except the ``random`` ones, which take an explicit generator):
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -122,22 +122,6 @@ def make_topology(scenario: Scenario, rule: str, rng: np.random.Generator | None
             raise ValueError("topology rule 'random' needs an rng")
         return random_topology(scenario, rng)
     raise ValueError(f"topology: must be one of {TOPOLOGY_RULES}, got {rule!r}")
-
-
-def algebraic_connectivity(n: int, topology: Pairs) -> float:
-    """``lambda_2`` of the Laplacian of the retained graph (0 for a single UAV)."""
-    if n < 2:
-        return 0.0
-    lap = np.zeros((n, n))
-    for i, j in topology:
-        lap[i, j] = lap[j, i] = -1.0
-    lap[np.diag_indices(n)] = -lap.sum(axis=1)
-    return float(np.linalg.eigvalsh(lap)[1])
-
-
-def is_connected(n: int, topology: Pairs) -> bool:
-    """Whether the retained graph spans all ``n`` UAVs (``lambda_2 > 0``; trivially true for n = 1)."""
-    return n == 1 or algebraic_connectivity(n, topology) > 1e-9
 
 
 # ---------------------------------------------------------------------------------------------- rates, splits
@@ -284,8 +268,3 @@ def pending_rates(
     from dualgraph.physics.allocation import allocate
 
     return dict(allocate(scenario, pending_loads(decision, active), method=allocator).rates)
-
-
-def objective(outcome: Any, w_success: float = 1.0, w_time: float = 0.05) -> float:
-    """``w_success * N_succ - w_time * T_total`` (terminal part of eq. eqTerminalReward)."""
-    return w_success * outcome.n_success - w_time * outcome.makespan

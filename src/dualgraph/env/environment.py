@@ -19,7 +19,6 @@ from gymnasium import spaces
 
 from dualgraph.env import actions
 from dualgraph.env.observation import (
-    algebraic_connectivity,
     build_observation,
     obs_static,
     observation_space,
@@ -28,11 +27,11 @@ from dualgraph.env.render import render_ansi, render_rgb
 from dualgraph.physics.allocation import allocate
 from dualgraph.physics.decision import Decision, pending_loads
 from dualgraph.physics.generator import ScenarioConfig, generate_scenario
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, LAMBDA2_TOL, algebraic_connectivity, objective
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 
 ENV_ID = "dualgraph/UAVTaskAllocation-v0"
-LAMBDA2_TOL = 1e-9
 ScenarioLike = Scenario | Mapping | str | os.PathLike
 
 
@@ -116,9 +115,9 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         reconfigure: bool = True,
         allocator: str = "kkt",
         flight_model: str = "constant",
-        omega1: float = 1.0,
-        omega2: float = 0.05,
-        omega3: float = 2.0,
+        omega1: float = DEFAULT_WEIGHTS.success,
+        omega2: float = DEFAULT_WEIGHTS.time,
+        omega3: float = DEFAULT_WEIGHTS.connectivity,
         render_mode: str | None = None,
         predictor_labels: bool = False,
     ):
@@ -260,7 +259,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         epoch, now, n_pending = self._step, tl.now, len(tl.unstarted)
         alloc = allocate(sc, self._allocation_decision(decision), method=self.allocator)
         tl.apply(decision.assign, decision.split, alloc.rates)
-        lam2 = algebraic_connectivity(decision.topology, sc.n_uavs)
+        lam2 = algebraic_connectivity(sc.n_uavs, decision.topology)
         connected = sc.n_uavs < 2 or lam2 > LAMBDA2_TOL
         if self.predictor_labels:  # outcome of holding this decision to the end (the predictor's label)
             twin = tl.fork()
@@ -296,7 +295,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
             info["label_makespan"], info["label_finish"] = lab.makespan, label_finish
         if done:
             out = tl.outcome()
-            reward += self.omega1 * out.n_success - self.omega2 * out.makespan
+            reward += objective(out, self.omega1, self.omega2)
             info.update(outcome=out, n_success=out.n_success, weighted_success=out.weighted_success)
             info["makespan"] = out.makespan
         return build_observation(self._static, tl), float(reward), done, False, info

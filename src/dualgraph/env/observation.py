@@ -242,17 +242,3 @@ def build_observation(st: ObsStatic, tl: Timeline) -> dict[str, np.ndarray]:
         "uav_mask": a["uav_mask"].copy(),
         "time": np.array([min(now / TIME_SCALE, OBS_BOUND)], dtype=np.float32),
     }
-
-
-def algebraic_connectivity(pairs, n: int) -> float:
-    """Implements the lambda_2 of eq. eqConnectivityPenalty: second-smallest eigenvalue of the Laplacian of
-    the graph on ``n`` nodes with undirected edges ``pairs`` (``numpy.linalg.eigvalsh``); 0.0 for
-    ``n < 2``."""
-    if n < 2:
-        return 0.0
-    lap = np.zeros((n, n))  # [N, N]
-    if pairs:
-        p = np.asarray(pairs)
-        lap[p[:, 0], p[:, 1]] = lap[p[:, 1], p[:, 0]] = -1.0
-        np.fill_diagonal(lap, -lap.sum(axis=1))
-    return float(np.linalg.eigvalsh(lap)[1])

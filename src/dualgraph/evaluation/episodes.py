@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from dualgraph.baselines import Method, make_method, objective
+from dualgraph.baselines import Method, make_method
 from dualgraph.evaluation.records import EpisodeRecord
 from dualgraph.evaluation.seeds import TEST_SEEDS, scenario_for_seed
 from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, is_connected, objective
 from dualgraph.physics.scenario import Scenario
 
 
@@ -71,7 +72,7 @@ def run_episode(
     reconfigure: bool = True,
     env: Any = None,
     allocator: str = "kkt",
-    omega: tuple[float, float, float] = (1.0, 0.05, 2.0),
+    omega: tuple[float, float, float] = DEFAULT_WEIGHTS.as_tuple(),
 ) -> EpisodeRecord:
     """Run one episode of ``method`` on ``scenario`` and measure it.
 
@@ -98,7 +99,6 @@ def run_episode(
         t0 = time.perf_counter()
         dec = method.decide(sc)
         times.append(time.perf_counter() - t0)
-        from dualgraph.baselines.rules import is_connected
         from dualgraph.physics.timeline.simulate import simulate
 
         alloc = allocate(sc, dec, method=allocator)
@@ -153,7 +153,7 @@ def evaluate(
     through_env: bool = True,
     reconfigure: bool = True,
     allocator: str = "kkt",
-    omega: tuple[float, float, float] = (1.0, 0.05, 2.0),
+    omega: tuple[float, float, float] = DEFAULT_WEIGHTS.as_tuple(),
 ) -> list[EpisodeRecord]:
     """Run every method on every (config, seed); configs are the product of the ``n_uavs`` / ``n_tasks`` /
     ``complexity`` lists (scalars are one-element lists).

@@ -88,8 +88,8 @@ class PolicyMethod(Method):
         if self.selector == "predictor" or self.k <= 1:
             act, _ = self.policy.act(obs, mode=self.mode, k=self.k, generator=self.gen)
             return actions_to_decision(act, scenario, timeline)
-        from dualgraph.baselines import objective
         from dualgraph.physics.allocation import allocate
+        from dualgraph.physics.objective import objective
 
         g = obs_to_batch(obs)
         with torch.no_grad():

@@ -39,6 +39,7 @@ from dualgraph.physics.allocation.arrays import (
     allocate_arrays,
 )
 from dualgraph.physics.allocation.kkt import allocate_scalar
+from dualgraph.physics.timeline.simulate import rates_to_list
 
 if TYPE_CHECKING:
     from dualgraph.physics.decision import Decision
@@ -76,7 +77,7 @@ class Allocation:
 
     def rates_list(self) -> list[dict]:
         """Rates in the DESIGN.md §9 format ``[{"i", "j", "rate"}]``, sorted by ``(i, j)``."""
-        return [{"i": i, "j": j, "rate": r} for (i, j), r in sorted(self.rates.items())]
+        return rates_to_list(self.rates)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (rates list; ``min_power`` and ``feasible_by_uav`` with string keys)."""

@@ -1,0 +1,59 @@
+"""The objective of the decision process, in one place (paper eqs. eqTerminalReward, eqConnectivityPenalty).
+
+- :class:`RewardWeights`: ``omega_1`` (per completed task), ``omega_2`` (per second of makespan) and
+  ``omega_3`` (penalty of a decision whose retained graph is disconnected); defaults 1, 0.05 /s, 2.
+- :func:`objective`: the terminal part ``omega_1 N_succ - omega_2 T_total``.
+- :func:`algebraic_connectivity` / :func:`is_connected`: ``lambda_2`` of the Laplacian of the retained
+  topology, connected when ``lambda_2 >`` :data:`LAMBDA2_TOL` (always for a single UAV).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import astuple, dataclass
+from typing import Any
+
+import numpy as np
+
+LAMBDA2_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """``omega_1``, ``omega_2``, ``omega_3`` of eqs. eqTerminalReward and eqConnectivityPenalty."""
+
+    success: float = 1.0  # omega_1, per completed task
+    time: float = 0.05  # omega_2, per second of makespan
+    connectivity: float = 2.0  # omega_3, per decision with a disconnected retained graph
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        """``(omega_1, omega_2, omega_3)``."""
+        return astuple(self)
+
+
+DEFAULT_WEIGHTS = RewardWeights()
+
+
+def objective(
+    outcome: Any, w_success: float = DEFAULT_WEIGHTS.success, w_time: float = DEFAULT_WEIGHTS.time
+) -> float:
+    """``w_success * N_succ - w_time * T_total`` (terminal part of eq. eqTerminalReward)."""
+    return w_success * outcome.n_success - w_time * outcome.makespan
+
+
+def algebraic_connectivity(n: int, topology: Iterable[Sequence[int]]) -> float:
+    """Implements the lambda_2 of eq. eqConnectivityPenalty: second-smallest eigenvalue of the Laplacian of
+    the graph on ``n`` nodes with undirected edges ``topology`` (``numpy.linalg.eigvalsh``); 0.0 for
+    ``n < 2``."""
+    if n < 2:
+        return 0.0
+    lap = np.zeros((n, n))  # [N, N]
+    for i, j in topology:
+        lap[i, j] = lap[j, i] = -1.0
+    lap[np.diag_indices(n)] = -lap.sum(axis=1)
+    return float(np.linalg.eigvalsh(lap)[1])
+
+
+def is_connected(n: int, topology: Iterable[Sequence[int]]) -> bool:
+    """Whether the retained graph spans all ``n`` UAVs (``lambda_2 > LAMBDA2_TOL``; true for ``n < 2``)."""
+    return n < 2 or algebraic_connectivity(n, topology) > LAMBDA2_TOL
