@@ -3,7 +3,6 @@ aggregation, figures and notebooks, on a tiny budget in a tmp results directory.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -15,7 +14,9 @@ from pathlib import Path
 import pytest
 
 from dualgraph import experiments as ex
+from dualgraph.evaluation import paired
 from dualgraph.experiments import merging as mg
+from dualgraph.experiments.claims import final_rewards
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "configs" / "experiment").glob("*.yaml") if p.stem != "base")
@@ -249,26 +250,18 @@ def test_plot_writes_png_and_pdf(results, tmp_path):
             assert f.exists() and f.stat().st_size > 1000, f
 
 
-def _claims():
-    spec = importlib.util.spec_from_file_location("claims", ROOT / "scripts" / "claims.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_claims_pairs_scenarios_and_averages_training_seeds():
-    claims = _claims()
     base = {"n_uavs": 5, "n_tasks": 3, "complexity": 0.5}
     rows = [{**base, "method": "P", "seed": 1, "makespan": v} for v in (9.0, 11.0)]  # two training seeds
     rows += [{**base, "method": "P", "seed": 2, "makespan": 20.0}]
     rows += [{**base, "method": "G", "seed": s, "makespan": v} for s, v in ((1, 12.0), (2, 21.0), (3, 5.0))]
-    mean, _, n = claims.paired(rows, "P", "G", "makespan")
+    mean, _, n = paired(rows, "P", "G", "makespan")
     assert n == 2 and math.isclose(mean, -1.5)  # (10 - 12 + 20 - 21) / 2; seed 3 has no pair
     curves = [
         {"stage": "joint_rl", "step": s, "reward": float(s), "label": "P", "train_seed": 0} for s in range(5)
     ]
     curves.append({"stage": "assign_rl", "step": 9, "reward": 99.0, "label": "P", "train_seed": 0})
-    assert claims.final_rewards(curves, last=2) == {"P": {0: 3.5}}
+    assert final_rewards(curves, last=2) == {"P": {0: 3.5}}
 
 
 def test_claims_report_every_experiment(results, tmp_path):

@@ -37,7 +37,7 @@ from dualgraph.evaluation.seeds import (
     validation_seeds,
 )
 from dualgraph.evaluation.solve import solve_files
-from dualgraph.evaluation.stats import aggregate, mean_ci
+from dualgraph.evaluation.stats import aggregate, ci, mean_ci, paired
 
 __all__ = [
     "GROUP_BY",
@@ -48,9 +48,11 @@ __all__ = [
     "VALIDATION_SEED_BASE",
     "EpisodeRecord",
     "aggregate",
+    "ci",
     "eval_seeds",
     "evaluate",
     "mean_ci",
+    "paired",
     "read_records",
     "run_episode",
     "scenario_for_seed",

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
+from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -48,3 +50,31 @@ def aggregate(
             row.update({f"{m}_mean": mean, f"{m}_ci": half, f"{m}_lo": mean - half, f"{m}_hi": mean + half})
         rows.append(row)
     return rows
+
+
+def ci(values: Iterable[float]) -> tuple[float, float]:
+    """:func:`mean_ci` of the finite values (NaN, NaN when there are none)."""
+    vals = [float(v) for v in values if math.isfinite(float(v))]
+    return mean_ci(vals) if vals else (math.nan, math.nan)
+
+
+def paired(
+    rows: list[Mapping[str, Any]], a: str, b: str, metric: str, relative: bool = False
+) -> tuple[float, float, int]:
+    """Paired difference of methods ``a`` and ``b`` on ``metric`` over tidy episode rows (dicts with
+    ``method``, ``seed``, ``n_uavs``, ``n_tasks``, ``complexity``): mean and CI of ``a - b`` (``(a - b) / b``
+    if ``relative``) over the scenarios both ran, each side averaged over its training seeds first.
+
+    Returns:
+        ``(mean, half width, number of paired scenarios)``.
+    """
+    per: dict[str, dict[tuple, list[float]]] = {a: defaultdict(list), b: defaultdict(list)}
+    for r in rows:
+        if r["method"] in per:
+            per[r["method"]][(r["seed"], r["n_uavs"], r["n_tasks"], r["complexity"])].append(float(r[metric]))
+    common = sorted(set(per[a]) & set(per[b]))
+    diffs = [statistics.fmean(per[a][k]) - statistics.fmean(per[b][k]) for k in common]
+    if relative:
+        diffs = [d / statistics.fmean(per[b][k]) for d, k in zip(diffs, common, strict=True)]
+    mean, half = ci(diffs)
+    return mean, half, len(common)
