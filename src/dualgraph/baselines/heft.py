@@ -13,7 +13,7 @@ from dualgraph.baselines.rules import (
     split_row,
 )
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.scenario import Scenario, TaskCol, UavCol
 from dualgraph.physics.timeline import Timeline
 
 
@@ -38,7 +38,9 @@ class HEFT(Method):
         ua, ta = scenario.uav_array, scenario.task_array
         tasks = range(scenario.n_tasks) if tasks is None else tasks
         keep = set(tasks)
-        w = ta[:, 3:4] / ua[None, :, 4] + ua[None, :, 8] * ta[:, 4:5] * ta[:, 3:4] / ua[None, :, 7]  # [M, N]
+        data, cyc = ta[:, [TaskCol.DATA]], ta[:, [TaskCol.CYCLES_PER_BIT]]  # [M, 1]
+        rho, kappa, f = (ua[None, :, c] for c in (UavCol.SENSE_RATE, UavCol.KAPPA, UavCol.CPU_FREQ))  # [1, N]
+        w = data / rho + kappa * cyc * data / f  # [M, N]
         w_bar = w.mean(axis=1)
         rank = [0.0] * scenario.n_tasks
         for m in reversed(pending_order(scenario, sorted(keep))):

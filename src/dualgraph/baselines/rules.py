@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.scenario import UavCol
 
 if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
@@ -49,8 +50,8 @@ SPLIT_RULES = ("local", "mean", "aware", "dirichlet")
 # ---------------------------------------------------------------------------------------------- scores
 def resource_scores(scenario: Scenario) -> np.ndarray:
     """``r_i`` = mean of ``f, B_max, P_max, v_max`` each divided by its maximum over the UAVs. Shape [N]."""
-    ua = scenario.uav_array  # columns: x, y, vx, vy, sense_rate, p_max, b_max, f, kappa, v_max, a_max
-    cols = ua[:, [7, 6, 5, 9]]  # [N, 4]
+    ua = scenario.uav_array
+    cols = ua[:, [UavCol.CPU_FREQ, UavCol.B_MAX, UavCol.P_MAX, UavCol.V_MAX]]  # [N, 4]
     return (cols / cols.max(axis=0)).mean(axis=1)
 
 
@@ -179,7 +180,7 @@ def split_row(
         speed = []
         for j in c:
             tx = 0.0 if j == i else (1.0 / rates[(i, j)] if rates.get((i, j), 0.0) > 0 else np.inf)
-            speed.append(1.0 / (tx + ua[j, 8] * cyc / ua[j, 7]))
+            speed.append(1.0 / (tx + ua[j, UavCol.KAPPA] * cyc / ua[j, UavCol.CPU_FREQ]))
         x = np.asarray(speed) / sum(speed)
     elif rule == "dirichlet":
         if rng is None:

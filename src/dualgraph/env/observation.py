@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import functools
 import math
+from enum import IntEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
 from gymnasium import spaces
+
+from dualgraph.physics.scenario import TASK_COLUMNS, UAV_COLUMNS, TaskCol
 
 if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
@@ -69,8 +72,13 @@ UAV_FEATURES = (
     "sensing_busy",  # max(Omega_sen - now, 0) / TIME_SCALE: time until free for sensing
     "compute_busy",  # max(Omega_cmp - now, 0) / TIME_SCALE: time until the arrived blocks are computed
 )
-N_STATIC_TASK = 7
-N_STATIC_UAV = 11
+TaskFeature = IntEnum("TaskFeature", [(f.upper(), k) for k, f in enumerate(TASK_FEATURES)])
+"""Column index of ``task_features`` by name (``TaskFeature.DATA == 3``)."""
+UavFeature = IntEnum("UavFeature", [(f.upper(), k) for k, f in enumerate(UAV_FEATURES)])
+"""Column index of ``uav_features`` by name (``UavFeature.V_MAX == 9``)."""
+N_STATIC_TASK = len(TASK_COLUMNS)  # the first columns are Scenario.task_array's, scaled
+N_STATIC_UAV = len(UAV_COLUMNS)
+assert TASK_FEATURES[:N_STATIC_TASK] == TASK_COLUMNS and UAV_FEATURES[:N_STATIC_UAV] == UAV_COLUMNS
 _TASK_SCALE = np.array([POS_SCALE, POS_SCALE, RADIUS_SCALE, DATA_SCALE, CYCLES_SCALE, 1.0, TIME_SCALE])
 _UAV_SCALE = np.array(
     [POS_SCALE, POS_SCALE, VEL_SCALE, VEL_SCALE, SENSE_SCALE, PMAX_SCALE, BMAX_SCALE, FREQ_SCALE, 1.0]
@@ -138,7 +146,7 @@ class ObsStatic:
         self.iu, self.ju, self.pairs, self.pair_index = lay.iu, lay.ju, lay.pairs, lay.pair_index
         self.zeros_tasks, self.zeros_started = lay.zeros_tasks, lay.zeros_started
         self.n_tasks, self.n_uavs = m, n
-        self.deadline = scenario.task_array[:, 6].tolist()
+        self.deadline = scenario.task_array[:, TaskCol.DEADLINE].tolist()
         tf = np.zeros((max_tasks, len(TASK_FEATURES)), dtype=np.float32)
         tf[:m, :N_STATIC_TASK] = scenario.task_array / _TASK_SCALE
         uf = np.zeros((max_uavs, len(UAV_FEATURES)), dtype=np.float32)

@@ -9,6 +9,14 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from dualgraph.env.observation import (
+    POS_SCALE,
+    TASK_FEATURES,
+    TIME_SCALE,
+    UAV_FEATURES,
+    VEL_SCALE,
+    UavFeature,
+)
 from dualgraph.nn.encoder import DualGraphEncoder, Encoded, GraphBatch
 from dualgraph.nn.heads import (
     AssignHead,
@@ -28,19 +36,14 @@ from dualgraph.nn.predictor import CompletionPredictor
 TOPOLOGY_MODES = ("learn", "all")
 SPLIT_MODES = ("learn", "mean", "none")
 N_PAIR = 3
-POS_SCALE, VEL_SCALE, TIME_SCALE = (
-    100.0,
-    14.0,
-    58.0,
-)  # the env's observation scales (dualgraph.env.observation)
 
 
 @dataclass
 class PolicyConfig:
     """Plain-data configuration of :class:`DualGraphPolicy` (saved in checkpoints)."""
 
-    d_task: int = 14
-    d_uav: int = 13
+    d_task: int = len(TASK_FEATURES)
+    d_uav: int = len(UAV_FEATURES)
     d_edge: int = 2
     hidden: int = 64
     rounds: int = 5
@@ -66,9 +69,9 @@ def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> Gra
     tf, uf = t["task_features"], t["uav_features"]
     diff = tf[:, :, None, :2] - uf[:, None, :, :2]  # [B, M, N, 2]
     dist = diff.norm(dim=-1)  # in POS_SCALE units
-    v = (uf[..., 9] * VEL_SCALE).clamp_min(1e-3)  # [B, N] m/s
+    v = (uf[..., UavFeature.V_MAX] * VEL_SCALE).clamp_min(1e-3)  # [B, N] m/s
     fly = dist * POS_SCALE / v[:, None, :] / TIME_SCALE
-    pair = torch.stack([dist, fly, fly + uf[:, None, :, 11]], -1)  # [B, M, N, 3]
+    pair = torch.stack([dist, fly, fly + uf[:, None, :, UavFeature.SENSING_BUSY]], -1)  # [B, M, N, 3]
     return GraphBatch(
         task_x=tf,
         task_mask=t["task_mask"] > 0.5,
@@ -79,7 +82,7 @@ def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> Gra
         cand_adj=t["candidate_adj"] > 0.5,
         edge_x=t["edge_features"],
         pair_x=pair,
-        queue=uf[..., 11:13],
+        queue=uf[..., UavFeature.SENSING_BUSY : UavFeature.COMPUTE_BUSY + 1],
         started_uav=t["started_uav"],
     )
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from dualgraph.env.observation import TaskFeature
 from dualgraph.nn.encoder import Encoded, GraphBatch
 from dualgraph.nn.layers import mlp
 
@@ -22,7 +23,7 @@ def structure_features(g: GraphBatch, assign: Tensor, adj: Tensor, split: Tensor
     cand = (g.cand_adj & g.uav_mask[:, :, None] & g.uav_mask[:, None, :]).float()
     a = adj.float() * cand
     density = a.sum((1, 2)) / cand.sum((1, 2)).clamp_min(1)
-    data = g.task_x[..., 3] * pend  # task feature 3 is the scaled data size
+    data = g.task_x[..., TaskFeature.DATA] * pend  # the scaled data size
     y = nn.functional.one_hot(assign, um.shape[1]).float() * pend[..., None]  # [B, M, N]
     sense_load = (y * data[..., None]).sum(1)  # [B, N]
     comp_load = (split * data[..., None] * pend[..., None]).sum(1)  # [B, N]

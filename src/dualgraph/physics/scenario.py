@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
+from enum import IntEnum
 from functools import cached_property
 from typing import Any, TypeVar
 
@@ -23,6 +24,12 @@ from dualgraph.physics.errors import (
 )
 
 SCHEMA_VERSION = 1
+TASK_COLUMNS = ("x", "y", "radius", "data", "cycles_per_bit", "weight", "deadline")  # Scenario.task_array
+UAV_COLUMNS = ("x", "y", "vx", "vy", "sense_rate", "p_max", "b_max", "cpu_freq", "kappa", "v_max", "a_max")
+TaskCol = IntEnum("TaskCol", [(c.upper(), k) for k, c in enumerate(TASK_COLUMNS)])
+"""Column index of :attr:`Scenario.task_array` by name (``TaskCol.DATA == 3``)."""
+UavCol = IntEnum("UavCol", [(c.upper(), k) for k, c in enumerate(UAV_COLUMNS)])
+"""Column index of :attr:`Scenario.uav_array` by name (``UavCol.B_MAX == 6``)."""
 
 
 _T = TypeVar("_T")
@@ -177,7 +184,7 @@ class Scenario:
                 for u in self.uavs
             ],
             dtype=float,
-        ).reshape(self.n_uavs, 11)
+        ).reshape(self.n_uavs, len(UAV_COLUMNS))
 
     @cached_property
     def task_array(self) -> np.ndarray:
@@ -185,7 +192,7 @@ class Scenario:
         return np.array(
             [[*t.center, t.radius, t.data, t.cycles_per_bit, t.weight, t.deadline] for t in self.tasks],
             dtype=float,
-        ).reshape(self.n_tasks, 7)
+        ).reshape(self.n_tasks, len(TASK_COLUMNS))
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:

@@ -39,6 +39,7 @@ from dualgraph.physics.allocation.arrays import (
     allocate_arrays,
 )
 from dualgraph.physics.allocation.kkt import allocate_scalar
+from dualgraph.physics.scenario import TaskCol, UavCol
 from dualgraph.physics.timeline.simulate import rates_to_list
 
 if TYPE_CHECKING:
@@ -100,7 +101,7 @@ def link_loads(scenario: Scenario, decision: Decision) -> np.ndarray:
     n, m = scenario.n_uavs, scenario.n_tasks
     y = np.zeros((m, n))
     y[np.arange(m), np.asarray(decision.assign, dtype=int)] = 1.0
-    d = y.T @ (_split_matrix(decision, n) * scenario.task_array[:, 3][:, None])
+    d = y.T @ (_split_matrix(decision, n) * scenario.task_array[:, TaskCol.DATA][:, None])
     np.fill_diagonal(d, 0.0)
     return d
 
@@ -132,11 +133,11 @@ class _Static:
         prm, ua = scenario.params, scenario.uav_array
         self.n, self.m = scenario.n_uavs, scenario.n_tasks
         self.n0, self.r_min = float(prm.N0), float(prm.R_min)
-        self.b_max, self.p_max = ua[:, 6].tolist(), ua[:, 5].tolist()
+        self.b_max, self.p_max = ua[:, UavCol.B_MAX].tolist(), ua[:, UavCol.P_MAX].tolist()
         self.tx_ok = [
             0 < b < math.inf and 0 <= p < math.inf for b, p in zip(self.b_max, self.p_max, strict=True)
         ]
-        self.data = scenario.task_array[:, 3].tolist()
+        self.data = scenario.task_array[:, TaskCol.DATA].tolist()
         finite = [self.n0, self.r_min, *self.data]
         self.usable = self.n0 > 0 and self.r_min > 0 and all(-math.inf < v < math.inf for v in finite)
         self.g = scenario.eq_gain_matrix.tolist()
@@ -255,7 +256,9 @@ def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **opti
                     )
         tx = np.array([k[0] for k in keys], dtype=int)
     ua, prm = scenario.uav_array, scenario.params
-    raw = allocate_arrays(g, tx, ua[:, 6], ua[:, 5], prm.N0, prm.R_min, loads, method, **options)
+    raw = allocate_arrays(
+        g, tx, ua[:, UavCol.B_MAX], ua[:, UavCol.P_MAX], prm.N0, prm.R_min, loads, method, **options
+    )
     active = np.flatnonzero(raw.has_links).tolist()
     return Allocation(
         rates=dict(zip(keys, raw.rates.tolist(), strict=True)),

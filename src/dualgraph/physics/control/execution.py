@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from dualgraph.physics.control.dynamics import ControlConfig, Reference, Trajectory, control_step, integrate
+from dualgraph.physics.scenario import TaskCol, UavCol
 from dualgraph.physics.timeline.outcome import Block
 
 if TYPE_CHECKING:
@@ -142,7 +143,7 @@ def execute(
     n, m_count = scenario.n_uavs, scenario.n_tasks
     ua, ta = scenario.uav_array, scenario.task_array
     p, v = ua[:, 0:2].copy(), ua[:, 2:4].copy()
-    a_max, v_max = ua[:, 10].copy(), ua[:, 9].copy()
+    a_max, v_max = ua[:, UavCol.A_MAX].copy(), ua[:, UavCol.V_MAX].copy()
     t_max = 3.0 * outcome.makespan + 120.0 if t_max is None else t_max
     plan = [
         sorted((m for m in range(m_count) if decision.assign[m] == i), key=lambda m: (outcome.start[m], m))
@@ -207,7 +208,7 @@ def execute(
                     tol = cfg.arrive_tol + cfg.d_min
                 if gap[i] <= tol:
                     arrive[m] = t
-                    sen_done[m] = t + ta[m, 3] / ua[i, 4]
+                    sen_done[m] = t + ta[m, TaskCol.DATA] / ua[i, UavCol.SENSE_RATE]
         if sensed == m_count:
             break
         u, r = control_step(p, v, p_ref, v_ref, ref.goal, a_max, v_max, cfg)
@@ -221,7 +222,7 @@ def execute(
     compute_until(math.inf)
     traj = Trajectory(np.array(ts), np.stack(ps), np.stack(vs), np.stack(us), relaxed)
     completed = not any(math.isnan(f) for f in finish)
-    n_frames = tuple(max(1, round(ta[m, 3] / frame_size)) for m in range(m_count))
+    n_frames = tuple(max(1, round(ta[m, TaskCol.DATA] / frame_size)) for m in range(m_count))
     return Execution(
         trajectory=traj,
         start=tuple(start),

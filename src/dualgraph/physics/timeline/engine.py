@@ -22,6 +22,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
+from dualgraph.physics.scenario import TaskCol, UavCol
 from dualgraph.physics.timeline.outcome import Block, Outcome
 
 if TYPE_CHECKING:
@@ -57,18 +58,20 @@ class _Static:
     __slots__ = ("uav", "task", "cmp_per_mbit", "succs", "preds", "sense_time", "deadline", "weight")
 
     def __init__(self, scenario: Scenario):
-        ua = (
-            scenario.uav_array.tolist()
-        )  # rows: x, y, vx, vy, sense_rate, p_max, b_max, f, kappa, v_max, a_max
-        ta = scenario.task_array.tolist()  # rows: x, y, radius, data, cycles_per_bit, weight, deadline
+        ua = scenario.uav_array.tolist()  # rows: UAV_COLUMNS
+        ta = scenario.task_array.tolist()  # rows: TASK_COLUMNS
         self.uav = ua
         self.task = ta
-        self.cmp_per_mbit = [[u[8] * t[4] / u[7] for u in ua] for t in ta]  # kappa_j c_m / f_j, [M][N]
-        self.sense_time = [[t[3] / u[4] for u in ua] for t in ta]  # T_sen = L_m / rho_i, [M][N]
+        T, U = TaskCol, UavCol
+        # kappa_j c_m / f_j, [M][N]
+        self.cmp_per_mbit = [[u[U.KAPPA] * t[T.CYCLES_PER_BIT] / u[U.CPU_FREQ] for u in ua] for t in ta]
+        self.sense_time = [
+            [t[T.DATA] / u[U.SENSE_RATE] for u in ua] for t in ta
+        ]  # T_sen = L_m / rho_i, [M][N]
         self.succs = scenario.succs
         self.preds = scenario.preds
-        self.deadline = [t[6] for t in ta]
-        self.weight = [t[5] for t in ta]
+        self.deadline = [t[T.DEADLINE] for t in ta]
+        self.weight = [t[T.WEIGHT] for t in ta]
 
 
 class Timeline:
