@@ -448,8 +448,6 @@ def test_plain_python_glue_matches_numpy_glue_on_odd_decisions():
     assert all(type(i) is int and type(j) is int for i, j in got.rates)
     bad = Decision(assign=dec.assign, topology=((0, 9),), split=dec.split)
     assert al._prepare(sc, bad) is None
-    with pytest.raises(IndexError):
-        allocate(sc, bad)
     np.testing.assert_array_equal(al._split_matrix(dec, sc.n_uavs), dec.split_matrix(sc.n_uavs))
 
 

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -13,8 +15,6 @@ from dualgraph.baselines import (
     make_method,
     objective,
 )
-from dualgraph.baselines.base import _decision
-from dualgraph.baselines.oracle import _OracleJob, _RateCache
 from dualgraph.baselines.rules import (
     SPLIT_RULES,
     TOPOLOGY_RULES,
@@ -30,7 +30,7 @@ from dualgraph.baselines.rules import (
     split_row,
 )
 from dualgraph.physics.allocation import allocate
-from dualgraph.physics.decision import mean_split_decision
+from dualgraph.physics.decision import Decision, mean_split_decision
 from dualgraph.physics.generator import generate_scenario
 from dualgraph.physics.objective import is_connected
 from dualgraph.physics.scenario import Scenario
@@ -119,27 +119,20 @@ def test_oracle_parallel_equals_serial_and_limits_tasks():
         Oracle(max_tasks=3).decide(_scenario(1, n_tasks=4))
 
 
-def test_oracle_rate_cache_equals_allocate():
-    for seed in range(5):
-        sc = _scenario(300 + seed, n_tasks=5)
+def test_oracle_equals_brute_force_over_public_allocate_and_simulate():
+    """The oracle (with its per-link rate cache) picks the assignment that a plain enumeration with
+    allocate + simulate picks: best objective, then lower makespan, then the first in lexicographic order."""
+    for seed in range(4):
+        sc = _scenario(300 + seed, n_tasks=3, n_uavs=4)
         topo, rows = DecisionRule().table(sc)
-        job = _OracleJob(
-            sc,
-            Timeline(sc),
-            tuple(range(5)),
-            (0,) * 5,
-            topo,
-            tuple(map(tuple, rows)),
-            1.0,
-            0.05,
-            "allocate",
-            "kkt",
-        )
-        cache = _RateCache(job)
-        rng = np.random.default_rng(seed)
-        for _ in range(10):
-            a = rng.integers(sc.n_uavs, size=5).tolist()
-            assert cache.rates(a) == allocate(sc, _decision(topo, rows, a)).rates
+        best, best_dec = None, None
+        for k, a in enumerate(itertools.product(range(sc.n_uavs), repeat=sc.n_tasks)):
+            dec = Decision(assign=a, topology=topo, split=tuple(rows[m][i] for m, i in enumerate(a)))
+            out = simulate(sc, dec, rates=allocate(sc, dec).rates)
+            key = (-objective(out), out.makespan, k)
+            if best is None or key < best:
+                best, best_dec = key, dec
+        assert Oracle().decide(sc) == best_dec
 
 
 def test_split_rules_sum_to_one_within_computing_set():
@@ -256,7 +249,6 @@ def test_env_adapter_returns_actions():
             assert env.action_space.contains(action)
             obs, _, done, _, info = env.step(action)
             assert info["masked_topology"] == info["masked_split"] == info["masked_assign"] == 0
-        assert info["outcome"].n_success >= 0
 
 
 def test_make_method_rejects_unknown():

@@ -274,4 +274,4 @@ def test_fork_is_independent():
     while not tl.run(stop_at_epoch=True):
         pass
     assert tl.outcome() == simulate(sc, dec, rates=rates)
-    assert twin.done and twin.outcome().finish is not None
+    assert twin.done

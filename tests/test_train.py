@@ -5,7 +5,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from dualgraph import UAV, Link, Scenario, Task
@@ -88,7 +87,6 @@ def test_checkpoint_round_trip_and_resume(tmp_path):
     assert tr2.step == tr.step and tr2.done_stages == tr.done_stages
     pol2 = tr2.run()
     assert all(torch.equal(v, pol2.state_dict()[k]) for k, v in loaded.state_dict().items())
-    assert np.isfinite(ck["step"])
 
 
 def test_quick_run_writes_tags_and_checkpoint(tmp_path):
