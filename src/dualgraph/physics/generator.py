@@ -79,7 +79,7 @@ def candidate_pairs(pos: np.ndarray, comm_range: float = 60.0, k_nearest: int = 
     while comp.max() > 0:
         other = comp[:, None] != comp[None, :]
         dd = np.where(other, d, np.inf)
-        i, j = np.unravel_index(int(np.argmin(dd)), dd.shape)
+        i, j = np.unravel_index(int(np.argmin(dd)), dd.shape)  # type: ignore[assignment]
         adj[i, j] = adj[j, i] = True
         comp = _components(adj)
     iu, ju = np.nonzero(np.triu(adj, 1))
@@ -100,7 +100,7 @@ def _components(adj: np.ndarray) -> np.ndarray:
             for w in np.flatnonzero(adj[v]):
                 if comp[w] < 0:
                     comp[w] = c
-                    stack.append(w)
+                    stack.append(w)  # type: ignore[arg-type]
         c += 1
     return comp
 

@@ -24,12 +24,38 @@ from dualgraph.physics.errors import (
 )
 
 SCHEMA_VERSION = 1
-TASK_COLUMNS = ("x", "y", "radius", "data", "cycles_per_bit", "weight", "deadline")  # Scenario.task_array
-UAV_COLUMNS = ("x", "y", "vx", "vy", "sense_rate", "p_max", "b_max", "cpu_freq", "kappa", "v_max", "a_max")
-TaskCol = IntEnum("TaskCol", [(c.upper(), k) for k, c in enumerate(TASK_COLUMNS)])
-"""Column index of :attr:`Scenario.task_array` by name (``TaskCol.DATA == 3``)."""
-UavCol = IntEnum("UavCol", [(c.upper(), k) for k, c in enumerate(UAV_COLUMNS)])
-"""Column index of :attr:`Scenario.uav_array` by name (``UavCol.B_MAX == 6``)."""
+
+
+class TaskCol(IntEnum):
+    """Column index of :attr:`Scenario.task_array` by name (:data:`TASK_COLUMNS` in order)."""
+
+    X = 0
+    Y = 1
+    RADIUS = 2
+    DATA = 3
+    CYCLES_PER_BIT = 4
+    WEIGHT = 5
+    DEADLINE = 6
+
+
+class UavCol(IntEnum):
+    """Column index of :attr:`Scenario.uav_array` by name (:data:`UAV_COLUMNS` in order)."""
+
+    X = 0
+    Y = 1
+    VX = 2
+    VY = 3
+    SENSE_RATE = 4
+    P_MAX = 5
+    B_MAX = 6
+    CPU_FREQ = 7
+    KAPPA = 8
+    V_MAX = 9
+    A_MAX = 10
+
+
+TASK_COLUMNS = tuple(c.name.lower() for c in TaskCol)  # x, y, radius, data, cycles_per_bit, weight, deadline
+UAV_COLUMNS = tuple(c.name.lower() for c in UavCol)  # x, y, vx, vy, sense_rate, ..., v_max, a_max
 
 
 _T = TypeVar("_T")

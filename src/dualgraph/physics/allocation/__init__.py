@@ -113,7 +113,7 @@ def _split_matrix(decision: Decision, n: int) -> np.ndarray:
     if js.dtype.kind != "i":  # no entries, or keys that are not integers: numpy's own indexing rules
         return decision.split_matrix(n)
     x = np.zeros((len(rows), n))
-    np.add.at(x, ([m for m, row in enumerate(rows) for _ in row], js), [v for row in rows for _, v in row])
+    np.add.at(x, ([m for m, row in enumerate(rows) for _ in row], js), [v for row in rows for _, v in row])  # type: ignore[arg-type]
     return x
 
 

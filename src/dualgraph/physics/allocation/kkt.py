@@ -139,10 +139,10 @@ def kkt_bandwidth(g: np.ndarray, sg: Segments, n0: float, r_min: float) -> tuple
         messages.append(
             f"kkt: multiplier search stopped at max |sum b - B| / B = {np.max(np.abs(gap) / sg.B):.2e}"
         )
-    if not (np.all(np.isfinite(b)) and np.all(b > 0)):  # pragma: no cover - defensive
+    if not (np.all(np.isfinite(b)) and np.all(b > 0)):  # type: ignore[arg-type, operator]  # pragma: no cover - defensive
         messages.append("kkt: non-finite bandwidth; equal split used instead")
         b = b_seg / sg.counts[sg.seg]
-    return b * (sg.B / sg.sum(b))[sg.seg], messages
+    return b * (sg.B / sg.sum(b))[sg.seg], messages  # type: ignore[arg-type]
 
 
 def kkt_scalar(lc: list[float], root: list[float], budget: float, a: float) -> list[float] | None:
@@ -225,7 +225,7 @@ def allocate_scalar(g, c, lc, root, loads, groups, n0: float, r_min: float, eps:
     """
     a = LN2 * r_min
     log2, expm1, inf = math.log2, math.expm1, math.inf
-    b_fin, p_fin, r_fin, b_all, p_all, mins, oks, messages = [], [], [], [], [], [], [], []
+    b_fin, p_fin, r_fin, b_all, p_all, mins, oks, messages = [], [], [], [], [], [], [], []  # type: ignore[var-annotated]
     try:
         for tx, s, e, bud, pw in groups:
             bs = [bud] if e - s == 1 else kkt_scalar(lc[s:e], root[s:e], bud, a)

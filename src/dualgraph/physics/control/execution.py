@@ -195,7 +195,7 @@ def execute(
         for i in range(n):  # departures
             if current[i] is None and nxt[i] < len(plan[i]):
                 m = plan[i][nxt[i]]
-                if ready[m] is not None and ready[m] <= t:
+                if ready[m] is not None and ready[m] <= t:  # type: ignore[operator]
                     current[i], nxt[i], start[m] = m, nxt[i] + 1, t
                     ref.go(i, p[i], outcome.waypoint[m])
         p_ref, v_ref, ref_done = ref.at()

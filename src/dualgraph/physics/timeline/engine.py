@@ -339,15 +339,15 @@ class Timeline:
         )  # eq. eqCompletionIndicatorSystemEn
         weights = self._st.weight
         return Outcome(
-            start=tuple(self.start),
-            sensing_done=tuple(self.sensing_done),
-            finish=finish,
+            start=tuple(self.start),  # type: ignore[arg-type]
+            sensing_done=tuple(self.sensing_done),  # type: ignore[arg-type]
+            finish=finish,  # type: ignore[arg-type]
             on_time=on_time,
             sensing_uav=tuple(self.assign),
             fly_time=tuple(self.fly),
-            waypoint=tuple(self.wp),
+            waypoint=tuple(self.wp),  # type: ignore[arg-type]
             blocks=tuple(tuple(sorted(b)) if len(b) > 1 else tuple(b) for b in self.blocks),
-            makespan=max(finish),
+            makespan=max(finish),  # type: ignore[arg-type, type-var]
             n_success=sum(on_time),
             weighted_success=sum([w for w, ok in zip(weights, on_time) if ok]),
             epoch=tuple(self.task_epoch),
