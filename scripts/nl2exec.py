@@ -10,9 +10,8 @@ Prints the task graph, the assignment and split table and the makespans (timelin
 speed flights, timeline with trapezoid flights, kinematic execution); writes ``trajectories.png``,
 ``gantt.png`` and ``execution.json`` into the Hydra run directory.
 
-The decision comes from :mod:`dualgraph.baselines` (``method=``) when that module is importable; otherwise
-each task goes to the UAV nearest its centre, with the mean split over all candidate links (documented
-fallback, so the script also runs on a checkout without the baselines).
+The decision is a baseline's (``method=``, Greedy by default) or the trained policy's (``checkpoint=``); the
+decision, report and figures are :mod:`dualgraph.experiments.application`.
 """
 
 from __future__ import annotations
@@ -28,115 +27,11 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
-from dualgraph.language import TaskGraph, build_scenario, text_to_graph  # noqa: E402
-from dualgraph.physics.control.execution import Execution, execute  # noqa: E402
-from dualgraph.physics.decision import Decision  # noqa: E402
-from dualgraph.physics.scenario import Scenario  # noqa: E402
-from dualgraph.physics.timeline import Outcome  # noqa: E402
+from dualgraph.experiments.application import decide, plot_gantt, plot_trajectories, report  # noqa: E402
+from dualgraph.language import build_scenario, text_to_graph  # noqa: E402
+from dualgraph.physics.control.execution import execute  # noqa: E402
 from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
-
-
-def decide(scenario: Scenario, method: str, checkpoint: str | None) -> tuple[Decision, str]:
-    """The decision and a label saying where it came from: the trained policy when ``checkpoint`` is given
-    (greedy decision, K = 1), else the baseline ``method`` (Greedy by default)."""
-    if checkpoint is not None:
-        from dualgraph.nn.method import PolicyMethod  # torch only when a policy is asked for
-
-        policy = PolicyMethod.from_checkpoint(checkpoint, mode="greedy", k=1)
-        return policy.decide(scenario), f"policy {checkpoint}"
-    from dualgraph.baselines import make_method
-
-    return make_method(method).decide(scenario), f"dualgraph.baselines:{method}"
-
-
-def report(
-    graph: TaskGraph, sc: Scenario, dec: Decision, out: Outcome, trap: Outcome, ex: Execution, source: str
-) -> str:
-    """The text printed by the script."""
-    d = graph.to_dict()
-    lines = ["task graph:", *(f"  {json.dumps(t)}" for t in d["tasks"]), f"  deps: {json.dumps(d['deps'])}"]
-    lines.append(f"decision ({source}):")
-    n = out.n_uavs
-    lines.append(
-        f"{'task':>8} {'UAV':>4} " + " ".join(f"x_{j:<4}" for j in range(n)) + "  frames (UAV: range)"
-    )
-    x = dec.split_matrix(n)
-    for m, t in enumerate(graph.tasks):
-        frames = ", ".join(f"{r.j}: {r.start}-{r.stop - 1}" for r in ex.frames[m])
-        row = " ".join(f"{v:6.3f}" for v in x[m])
-        lines.append(f"{t.name:>8} {dec.assign[m]:>4} {row}  {frames}")
-    lines.append(f"topology: {list(dec.topology)}")
-    on_time = sum(f <= t.deadline for f, t in zip(ex.finish, graph.tasks, strict=True))
-    lines.append(
-        f"makespan: timeline {out.makespan:.2f} s (constant speed), {trap.makespan:.2f} s (trapezoid), "
-        f"kinematic {ex.makespan:.2f} s; on time {out.n_success}/{len(out.finish)} (timeline), "
-        f"{on_time}/{len(ex.finish)} (kinematic)"
-    )
-    lines.append(
-        f"flight: min separation {ex.min_separation:.2f} m, max speed/v_max "
-        f"{max(s / u.v_max for s, u in zip(ex.max_speed, sc.uavs, strict=True)):.3f}, "
-        f"relaxed CBF steps {ex.n_relaxed}, {len(ex.trajectory.t)} steps"
-    )
-    return "\n".join(lines)
-
-
-def plot_trajectories(path: str, graph: TaskGraph, sc: Scenario, dec: Decision, ex: Execution) -> None:
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    colors = plt.cm.tab10(np.arange(sc.n_uavs) % 10)
-    for m, t in enumerate(graph.tasks):
-        ax.add_patch(plt.Circle(t.center, t.radius, color=colors[dec.assign[m]], alpha=0.2))
-        ax.annotate(t.name, t.center, ha="center", va="center", fontsize=10, weight="bold")
-    for a, b in graph.index_deps():
-        ax.annotate(
-            "",
-            xy=graph.tasks[b].center,
-            xytext=graph.tasks[a].center,
-            arrowprops={"arrowstyle": "->", "color": "grey", "ls": "--", "lw": 0.8},
-        )
-    p = ex.trajectory.p
-    for i in range(sc.n_uavs):
-        ax.plot(p[:, i, 0], p[:, i, 1], color=colors[i], lw=1.2, label=f"UAV {i}")
-        ax.plot(*p[0, i], marker="^", color=colors[i], ms=8)
-    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title="kinematic execution (PD + CBF)")
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_gantt(path: str, graph: TaskGraph, out: Outcome, ex: Execution) -> None:
-    n = out.n_uavs
-    fig, axes = plt.subplots(2, 1, figsize=(9, 1.0 + 0.9 * n), sharex=True)
-    runs = (
-        (
-            "timeline (constant speed)",
-            out.start,
-            [s + f for s, f in zip(out.start, out.fly_time, strict=True)],
-            out.sensing_done,
-            out.blocks,
-        ),
-        ("kinematic", ex.start, ex.arrive, ex.sensing_done, ex.blocks),
-    )
-    for ax, (title, start, arrive, done, blocks) in zip(axes, runs, strict=True):
-        for m, t in enumerate(graph.tasks):
-            i = out.sensing_uav[m]
-            ax.barh(
-                2 * i + 1, arrive[m] - start[m], left=start[m], color="lightsteelblue", edgecolor="k", lw=0.3
-            )
-            ax.barh(2 * i + 1, done[m] - arrive[m], left=arrive[m], color="steelblue", edgecolor="k", lw=0.3)
-            ax.text(arrive[m], 2 * i + 1, t.name, va="center", ha="left", fontsize=7, color="w")
-            for b in blocks[m]:
-                ax.barh(2 * b.j, b.finish - b.start, left=b.start, color="darkorange", edgecolor="k", lw=0.3)
-                ax.text(b.start, 2 * b.j, t.name, va="center", ha="left", fontsize=7)
-        ax.set_yticks(range(2 * n), [f"UAV {k // 2} {'sense' if k % 2 else 'compute'}" for k in range(2 * n)])
-        ax.set_title(f"{title}: makespan {max(b.finish for bl in blocks for b in bl):.1f} s")
-        ax.invert_yaxis()
-    axes[-1].set_xlabel("time (s)  [light: flight, blue: sensing, orange: computing]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="nl2exec")
