@@ -9,7 +9,7 @@ from __future__ import annotations
 from dualgraph.physics.decision import Decision, mean_split_decision
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import ScenarioConfig, generate_scenario
-from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task
+from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task, load_scenario
 from dualgraph.physics.timeline import Block, Outcome, Timeline, simulate
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "ValidationError",
     "allocate",
     "generate_scenario",
+    "load_scenario",
     "mean_split_decision",
     "simulate",
 ]

@@ -8,7 +8,6 @@ allocator
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -28,7 +27,7 @@ from dualgraph.physics.allocation import allocate
 from dualgraph.physics.decision import Decision, pending_loads
 from dualgraph.physics.generator import ScenarioConfig, generate_scenario
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, LAMBDA2_TOL, algebraic_connectivity, objective
-from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.scenario import Scenario, load_scenario
 from dualgraph.physics.timeline import Timeline
 
 ENV_ID = "dualgraph/UAVTaskAllocation-v0"
@@ -330,8 +329,7 @@ def _as_scenario(s: ScenarioLike) -> Scenario:
     if isinstance(s, Mapping):
         return Scenario.from_dict(dict(s))
     if isinstance(s, (str, os.PathLike)):
-        with open(s, encoding="utf-8") as fh:
-            return Scenario.from_dict(json.load(fh))
+        return load_scenario(s)
     raise ValueError(f"scenario: expected a Scenario, its JSON dict or a JSON path, got {type(s).__name__}")
 
 

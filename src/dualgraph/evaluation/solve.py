@@ -2,33 +2,14 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from typing import Any
 
 from dualgraph.baselines import Method, make_method
-from dualgraph.physics.errors import ValidationError, require_mapping
-from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.scenario import load_scenario
 
 
 # ---------------------------------------------------------------------------------------------- solve command
-def _load_scenario(path: str) -> Scenario:
-    try:
-        with open(path, encoding="utf-8") as fh:
-            raw = json.load(fh)
-    except FileNotFoundError:
-        raise ValidationError(path, "no such file") from None
-    except json.JSONDecodeError as e:
-        raise ValidationError(path, f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
-    if isinstance(raw, dict) and "scenario" in raw and "uavs" not in raw:  # a case file
-        raw = raw["scenario"]
-    require_mapping(raw, "", ())
-    try:
-        return Scenario.from_dict(raw)
-    except ValidationError as e:
-        raise ValidationError(f"{path}: {e.field}", e.reason) from None
-
-
 def solve_files(
     paths: Sequence[str], method: str | Method, allocator: str = "kkt", **method_kwargs: Any
 ) -> list[dict[str, Any]]:
@@ -43,7 +24,7 @@ def solve_files(
     meth = make_method(method, **method_kwargs) if isinstance(method, str) else method
     out = []
     for path in paths:
-        sc = _load_scenario(path)
+        sc = load_scenario(path)
         meth.reset(0)
         dec = meth.decide(sc)
         alloc = allocate(sc, dec, method=allocator)

@@ -6,6 +6,8 @@ on first access. Generation lives in :mod:`dualgraph.physics.generator`.
 
 from __future__ import annotations
 
+import json
+import os
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -372,3 +374,27 @@ def _parse_links(raw: Any, n_uavs: int) -> tuple[Link, ...]:
         los = require_range(lk["los"], f"{f}.los", gt=0, le=1)
         out.append(Link(i=key[0], j=key[1], gain=gain, los=los))
     return tuple(out)
+
+
+def load_scenario(path: str | os.PathLike) -> Scenario:
+    """The scenario of a §9 JSON file, or of a case file holding one under ``"scenario"``.
+
+    Raises:
+        ValidationError: a missing file, invalid JSON or an invalid scenario (the field prefixed by the path).
+    """
+    try:
+        with open(path, encoding="utf-8") as fh:
+            raw = json.load(fh)
+    except FileNotFoundError:
+        raise ValidationError(str(path), "no such file") from None
+    except json.JSONDecodeError as e:
+        raise ValidationError(
+            str(path), f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
+        ) from None
+    if isinstance(raw, dict) and "scenario" in raw and "uavs" not in raw:  # a case file
+        raw = raw["scenario"]
+    require_mapping(raw, "", ())
+    try:
+        return Scenario.from_dict(raw)
+    except ValidationError as e:
+        raise ValidationError(f"{path}: {e.field}", e.reason) from None
