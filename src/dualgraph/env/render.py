@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dualgraph.physics.scenario import UavCol
+
 if TYPE_CHECKING:
     from dualgraph.physics.decision import Decision
     from dualgraph.physics.timeline import Timeline
@@ -52,23 +54,24 @@ def render_rgb(tl: Timeline, decision: Decision | None) -> np.ndarray:
     ax_map, ax_g = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.4]})
     colors = [f"C{m % 10}" for m in range(sc.n_tasks)]
     ua = sc.uav_array
+    X, Y = UavCol.X, UavCol.Y
     for i, j in sc.candidate_pairs:
-        ax_map.plot(ua[[i, j], 0], ua[[i, j], 1], color="0.85", lw=0.8, zorder=1)
+        ax_map.plot(ua[[i, j], X], ua[[i, j], Y], color="0.85", lw=0.8, zorder=1)
     for i, j in decision.topology if decision is not None else ():
-        ax_map.plot(ua[[i, j], 0], ua[[i, j], 1], color="0.3", lw=2.0, zorder=2)
+        ax_map.plot(ua[[i, j], X], ua[[i, j], Y], color="0.3", lw=2.0, zorder=2)
     for m, t in enumerate(sc.tasks):
         ax_map.add_patch(Circle(t.center, max(t.radius, 1.0), color=colors[m], alpha=0.4, zorder=3))
         ax_map.annotate(f"T{m}", t.center, ha="center", va="center", fontsize=8, zorder=5)
         if decision is not None:
             i = tl.assign[m] if tl.start[m] is not None else decision.assign[m]
             ax_map.plot(
-                [ua[i, 0], t.center[0]], [ua[i, 1], t.center[1]], "--", color=colors[m], lw=1, zorder=2
+                [ua[i, X], t.center[0]], [ua[i, Y], t.center[1]], "--", color=colors[m], lw=1, zorder=2
             )
-    ax_map.scatter(ua[:, 0], ua[:, 1], marker="^", s=60, color="k", zorder=4)
+    ax_map.scatter(ua[:, X], ua[:, Y], marker="^", s=60, color="k", zorder=4)
     pos = np.asarray(tl.pos)
     ax_map.scatter(pos[:, 0], pos[:, 1], marker="^", s=30, facecolors="none", edgecolors="r", zorder=4)
     for i in range(sc.n_uavs):
-        ax_map.annotate(f"U{i}", ua[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=8)
+        ax_map.annotate(f"U{i}", ua[i, [X, Y]], xytext=(4, 4), textcoords="offset points", fontsize=8)
     ax_map.set_aspect("equal")
     ax_map.set_title("map (black: start, red: current)", fontsize=9)
     for m in range(sc.n_tasks):

@@ -29,6 +29,9 @@ if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
 
 FLIGHT_MODELS = ("constant", "trapezoid")
+# plain-int column indices for the event loop (TaskCol / UavCol members, as ints)
+_TX, _TY, _TRADIUS, _TDATA = (c.value for c in (TaskCol.X, TaskCol.Y, TaskCol.RADIUS, TaskCol.DATA))
+_UV_MAX, _UA_MAX = UavCol.V_MAX.value, UavCol.A_MAX.value
 
 
 def flight_time(dist: float, v_max: float, a_max: float, model: str) -> float:
@@ -102,7 +105,7 @@ class Timeline:
         self.n_uavs, self.n_tasks = n, m
         self.now = 0.0
         self.epoch = 0
-        self.pos = [(u[0], u[1]) for u in st.uav]
+        self.pos = [(u[UavCol.X], u[UavCol.Y]) for u in st.uav]
         self.omega_sen = [0.0] * n
         self.omega_cmp = [0.0] * n
         self.start: list[float | None] = [None] * m
@@ -225,14 +228,15 @@ class Timeline:
                 u = uav[i]
                 t = task[m]
                 px, py = pos[i]
-                dx, dy = t[0] - px, t[1] - py
+                dx, dy = t[_TX] - px, t[_TY] - py
                 dist = hypot(dx, dy)
-                if dist <= t[2]:
+                if dist <= t[_TRADIUS]:
                     wx, wy, dist = px, py, 0.0
                 else:
-                    f = (dist - t[2]) / dist
-                    wx, wy, dist = px + f * dx, py + f * dy, dist - t[2]
-                fly = dist / u[9] if constant else flight_time(dist, u[9], u[10], self.flight_model)
+                    f = (dist - t[_TRADIUS]) / dist
+                    wx, wy, dist = px + f * dx, py + f * dy, dist - t[_TRADIUS]
+                v_max = u[_UV_MAX]
+                fly = dist / v_max if constant else flight_time(dist, v_max, u[_UA_MAX], self.flight_model)
                 c_sen = s_next + fly + sense_time[m][i]
                 pos[i] = (wx, wy)
                 omega_sen[i] = c_sen
@@ -242,7 +246,7 @@ class Timeline:
                 now = s_next
                 rates_i = rates[i]
                 cmp = cmp_per_mbit[m]
-                data = t[3]
+                data = t[_TDATA]
                 k = 0
                 for j, x in split[m]:
                     if x > 0.0:
