@@ -69,13 +69,12 @@ def load_policy(vcfg: DictConfig, seed: int, models_dir: Path):
 
 
 def run_task_graphs(cfg: DictConfig, out: Path) -> dict:
-    from dualgraph.evaluation import write_csv
-    from dualgraph.experiments import task_graph_examples, task_graph_stats, write_json
+    from dualgraph.experiments.task_graphs import write_task_graphs
 
     tg = cfg.bench.task_graphs
-    write_json(out / "task_graphs.json", task_graph_examples(list(tg.complexity), tg.n_tasks, cfg.seed))
-    stats = task_graph_stats(list(tg.stats_complexity), list(tg.stats_n_tasks), tg.n_draws, cfg.seed)
-    write_csv(stats, str(out / "task_graph_stats.csv"))
+    write_task_graphs(
+        out, tg.complexity, tg.n_tasks, tg.stats_complexity, tg.stats_n_tasks, tg.n_draws, cfg.seed
+    )
     return {}
 
 

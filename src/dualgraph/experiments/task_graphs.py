@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dualgraph.evaluation import write_csv
+from dualgraph.experiments.provenance import write_json
 from dualgraph.physics.generator import random_dag
 
 
@@ -57,3 +61,20 @@ def task_graph_stats(
             out.append({"n_tasks": m, "complexity": float(c), "n_draws": n_draws, "edges_mean": np.mean(e),
                         "depth_mean": np.mean(dep), "source_fraction_mean": np.mean(src)})  # fmt: skip
     return out
+
+
+def write_task_graphs(
+    out: str | os.PathLike,
+    complexities: Sequence[float],
+    n_tasks: int,
+    stats_complexities: Sequence[float],
+    stats_n_tasks: Sequence[int],
+    n_draws: int,
+    seed: int,
+) -> None:
+    """The ``task_graphs`` job: ``task_graphs.json`` (:func:`task_graph_examples`) and
+    ``task_graph_stats.csv`` (:func:`task_graph_stats`) in the job directory ``out``."""
+    out = Path(out)
+    write_json(out / "task_graphs.json", task_graph_examples(list(complexities), n_tasks, seed))
+    stats = task_graph_stats(list(stats_complexities), list(stats_n_tasks), n_draws, seed)
+    write_csv(stats, str(out / "task_graph_stats.csv"))
