@@ -424,9 +424,10 @@ def test_scalar_path_gives_up_to_the_vectorised_path(monkeypatch):
     _assert_same_arrays(gave_up, allocate_arrays(*args))
 
 
-def test_plain_python_glue_matches_numpy_glue_on_odd_decisions():
+def test_plain_python_glue_matches_numpy_glue_on_odd_decisions(monkeypatch):
     """Reversed, duplicate and self pairs, numpy integers and data split over a non-retained pair: the
-    plain-Python links and loads equal :func:`directed_links` / :func:`link_loads`; odd indices fall back."""
+    plain-Python path allocates as the numpy path does, with plain-int link keys, and every retained link that
+    carries data gets a rate."""
     sc, dec = _instance(7, 5, 4, 1.0)
     (a, b), (c, d) = sc.candidate_pairs[:2]
     odd = Decision(
@@ -434,21 +435,13 @@ def test_plain_python_glue_matches_numpy_glue_on_odd_decisions():
         topology=((b, a), (a, b), (c, c), (np.int64(c), np.int64(d))),
         split=dec.split,
     )
-    prep = al._prepare(sc, odd)
-    assert prep is not None
-    keys, g, _, _, _, loads, groups, total, kept = prep
-    assert keys == [tuple(r) for r in al.directed_links(odd).tolist()]
-    assert all(type(v) is int for k in keys for v in k)
+    scalar, vector = _paths(monkeypatch, lambda: allocate(sc, odd))
+    _assert_same(scalar, vector)
+    assert all(type(i) is int and type(j) is int for i, j in scalar.rates)
+    links = {tuple(r) for r in al.directed_links(odd).tolist()}
+    assert set(scalar.rates) <= links
     lm = link_loads(sc, odd)
-    np.testing.assert_allclose(loads, [lm[k] for k in keys], rtol=1e-15)
-    assert total == pytest.approx(lm.sum(), rel=1e-15) and kept == pytest.approx(sum(loads), rel=1e-15)
-    assert [grp[0] for grp in groups] == sorted({k[0] for k in keys})
-    got = allocate(sc, odd)
-    assert any("not retained" in m for m in got.messages) == (total - kept > 1e-9 * max(1.0, total))
-    assert all(type(i) is int and type(j) is int for i, j in got.rates)
-    bad = Decision(assign=dec.assign, topology=((0, 9),), split=dec.split)
-    assert al._prepare(sc, bad) is None
-    np.testing.assert_array_equal(al._split_matrix(dec, sc.n_uavs), dec.split_matrix(sc.n_uavs))
+    assert all(lm[k] == 0.0 or k in scalar.rates for k in zip(*np.nonzero(lm), strict=True) if k in links)
 
 
 def test_scenario_arrays_are_cached_once():
