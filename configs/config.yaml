@@ -1,9 +1,12 @@
-# Main config of scripts/train.py. Groups: env, model, algo, train; experiment/* hold only changes.
+# Main config of scripts/train.py. Groups: env, model, algo, train, recipe; experiment/* hold only changes.
+# recipe=default (the improved recipe) changes some model / algo / train settings of the groups; recipe=paper
+# keeps the groups' settings, which are the paper's recipe.
 defaults:
   - env: default
   - model: attention
   - algo: ppo
   - train: default
+  - recipe: default
   - _self_
   - experiment: null
 
@@ -15,6 +18,7 @@ topology: learn
 resume: null          # path to a checkpoint.pt to continue from
 save_to: null         # also copy the final checkpoint (+ config and evaluation table) here
 progress: true
+device: auto          # auto | cpu | cuda: networks for training and evaluation (auto: CUDA if available)
 torch_threads: 1     # tiny tensors: one thread is fastest and robust to a busy machine
 
 eval:

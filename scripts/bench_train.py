@@ -1,9 +1,11 @@
-"""Benchmark of the learning code (one core): training decisions/s and policy inference latency.
+"""Benchmark of the learning code (one core): training decisions/s per recipe and policy inference latency.
 
-Prints medians of repeats: PPO rollout decisions/s and full update throughput (collect + update), and
-per-decision inference latency of DualGraphPolicy.act at batch 1 and 64, with and without best-of-K.
+For the default recipe and ``recipe=paper``, measured in the same run (same machine state): PPO rollout
+decisions/s and the whole update throughput ``decisions / (collect + update)``, medians of repeats, and the
+ratio default / paper. Then per-decision inference latency of ``DualGraphPolicy.act`` at batch 1 and 64.
+The imitation stage is not in these figures (its cost is the oracle's labels; scripts/train.py prints it).
 
-Usage: ``python scripts/bench_train.py [--checkpoint checkpoints/default.pt]``.
+Usage: ``python scripts/bench_train.py [--checkpoint checkpoints/default.pt] [--repeats 5]``.
 """
 
 from __future__ import annotations
@@ -11,14 +13,19 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
 
 from dualgraph.env import UAVTaskAllocationEnv
 from dualgraph.nn import DualGraphPolicy, obs_to_batch
-from dualgraph.rl.ppo import PPO, PPOConfig
-from dualgraph.rl.stages import make_vector_env
+from dualgraph.rl.ppo import PPO
+from dualgraph.rl.stages import make_plain_envs, make_vector_env
+
+CONFIGS = str(Path(__file__).resolve().parent.parent / "configs")
 
 
 def median_time(fn, repeats: int = 7, warmup: int = 2) -> float:
@@ -32,28 +39,50 @@ def median_time(fn, repeats: int = 7, warmup: int = 2) -> float:
     return statistics.median(ts)
 
 
+def recipe_throughput(recipe: str, repeats: int) -> tuple[float, float]:
+    """``(rollout decisions/s, training decisions/s)`` of one recipe's stage-3 PPO (collect + update)."""
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = compose("config", overrides=[f"recipe={recipe}"])
+    torch.manual_seed(0)
+    pol = DualGraphPolicy(instantiate(cfg.model))
+    ppo_cfg = instantiate(cfg.algo)
+    env_kw = {"n_uavs": cfg.env.n_uavs, "n_tasks": list(cfg.env.n_tasks)}
+    shared = ppo_cfg.baseline == "shared"
+    envs = make_plain_envs(ppo_cfg.n_envs, env_kw) if shared else make_vector_env(ppo_cfg.n_envs, env_kw)
+    ppo = PPO(pol, envs, ppo_cfg, torch.Generator().manual_seed(0))
+    ppo.reset(seed=0)
+    collects, totals = [], []
+    ppo.update(ppo.collect())  # warm-up
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        ro = ppo.collect()
+        t1 = time.perf_counter()
+        ppo.update(ro)
+        t2 = time.perf_counter()
+        n = ro.log_prob.shape[0]
+        collects.append(n / (t1 - t0))
+        totals.append(n / (t2 - t0))
+    envs.close()
+    return statistics.median(collects), statistics.median(totals)
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", default=None)
+    ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     torch.set_num_threads(1)
+
+    print("== Training throughput, stage-3 PPO (N = 5, M = 1..6), median of", args.repeats, "updates")
+    rows = {r: recipe_throughput(r, args.repeats) for r in ("default", "paper")}
+    print(f"{'recipe':<10}{'rollout decisions/s':>22}{'training decisions/s (collect+update)':>40}")
+    for r, (c, t) in rows.items():
+        print(f"{r:<10}{c:>22.0f}{t:>40.0f}")
+    print(f"ratio default / paper (training decisions/s): {rows['default'][1] / rows['paper'][1]:.2f}")
+
     torch.manual_seed(0)
     pol = DualGraphPolicy.from_checkpoint(args.checkpoint) if args.checkpoint else DualGraphPolicy()
     pol.eval()
-
-    print("== Training throughput (N = 5, M = 1..6; 16 envs x 8 epochs per rollout)")
-    cfg = PPOConfig()
-    envs = make_vector_env(cfg.n_envs, {"n_uavs": 5, "n_tasks": [1, 6]})
-    ppo = PPO(pol, envs, cfg, torch.Generator().manual_seed(0))
-    ppo.reset(seed=0)
-    n = cfg.n_envs * cfg.n_steps
-    t_collect = median_time(ppo.collect, repeats=5)
-    ro = ppo.collect()
-    t_update = median_time(lambda: ppo.update(ro), repeats=3, warmup=1)
-    envs.close()
-    print(f"{'rollout decisions/s':<36}{n / t_collect:>10.0f}")
-    print(f"{'training decisions/s (collect+update)':<36}{n / (t_collect + t_update):>10.0f}")
-
     print("\n== Inference latency per decision (ms), N = 5, M = 6")
     env = UAVTaskAllocationEnv(n_uavs=5, n_tasks=6)
     obs, _ = env.reset(seed=0)

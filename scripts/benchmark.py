@@ -38,9 +38,10 @@ def plain(node) -> dict:
 
 
 def variant_config(cfg: DictConfig, overrides: dict) -> DictConfig:
-    """The job config with the variant's overrides and, under ``train=default``, ``bench.train``."""
+    """The job config with the variant's overrides and, under a recipe's own budget (``train=paper`` for
+    the paper recipe that the sweeps use, ``train=default``), ``bench.train``."""
     vcfg = OmegaConf.merge(cfg, overrides)
-    if HydraConfig.get().runtime.choices.get("train") == "default":
+    if HydraConfig.get().runtime.choices.get("train") in ("default", "paper"):
         vcfg.train = OmegaConf.merge(vcfg.train, cfg.bench.train)
     return vcfg
 

@@ -80,6 +80,8 @@ def main(cfg: DictConfig) -> None:
     writer.add_text("hyperparameters", hparam_table(plain))
     train_cfg = instantiate(cfg.train, seed=cfg.seed, out_dir=out_dir, env=plain["env"])
     train_cfg.final_split, train_cfg.final_topology = cfg.split, cfg.topology
+    train_cfg.device = cfg.get("device", "cpu")
+    print(f"recipe {cfg.get('recipe_name', 'paper')}; run directory {out_dir}", flush=True)
     policy_cfg = instantiate(cfg.model)
     ppo_cfg = instantiate(cfg.algo)
     t0 = time.perf_counter()

@@ -135,3 +135,27 @@ def test_solve_and_nl2graph_are_wired(capsys, tmp_path):
     assert code == 0 and json.loads(out)["deps"] == [["A", "B"]]
     code, out, err = run_cli(["nl2graph", "A at (1, 2) after Q"], capsys)
     assert code == 2 and "unknown task 'Q'" in err and err.count("\n") == 1
+
+
+def test_solve_replan_runs_the_episode_like_the_harness(capsys, tmp_path):
+    """``solve --replan``: the first epoch's decision, the whole episode's outcome with reconfigurations, the
+    same makespan as the evaluation harness's episode of the same method on the same scenario."""
+    from dualgraph.baselines import make_method
+    from dualgraph.evaluation import run_episode
+    from dualgraph.physics.scenario import load_scenario
+
+    path = tmp_path / "s.json"
+    code, _, _ = run_cli(
+        ["scenario", "--tasks", "5", "--complexity", "0.5", "--seed", "4", "-o", str(path)], capsys
+    )
+    assert code == 0
+    code, out, err = run_cli(["solve", str(path), "--method", "heft", "--replan"], capsys)
+    assert code == 0, err
+    line = json.loads(out)
+    rec = run_episode(make_method("heft"), load_scenario(str(path)), reconfigure=True)
+    assert line["outcome"]["reconfigurations"] == rec.reconfigurations
+    assert line["outcome"]["makespan"] == pytest.approx(rec.makespan, abs=1e-12)
+    code, out1, _ = run_cli(["solve", str(path), "--method", "heft"], capsys)
+    once = json.loads(out1)
+    assert once["decision"] == line["decision"]  # the first epoch is the t = 0 decision
+    assert "reconfigurations" not in once["outcome"]

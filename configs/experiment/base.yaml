@@ -4,6 +4,9 @@
 #
 # A job is one (variant, seed): `python scripts/benchmark.py -m experiment=NAME` sweeps the experiment's
 # `hydra.sweeper.params` (variant x seed); `variant=a,b seed=0` on the command line narrows the sweep.
+defaults:
+  - override /recipe: paper  # the sweeps' policies are the paper recipe's (results/ were made with it)
+
 results_dir: results        # results/<bench.name>/<variant>-s<seed>/: CSV + metadata.json (to commit)
 models_dir: outputs/models  # trained policies shared by all experiments (checkpoints; git-ignored)
 force: false           # re-run a finished job (one with metadata.json)
@@ -14,10 +17,10 @@ progress: false
 bench:
   name: ???            # the experiment, and its directory under results_dir
   kind: evaluate       # evaluate | task_graphs
-  # Training budget of every learned variant, applied on top of `train=default` (which keeps its stage-3
-  # model selection on validation seeds at every checkpoint); choosing another train config on the command
-  # line (e.g. `train=quick`) uses that config as is. Sized for the ~2 h full run on 2 cores: 30 policies,
-  # ~5.5 min each on one core (sizing in docs/results_section.md).
+  # Training budget of every learned variant, applied on top of the recipe's own budget (train=paper here,
+  # which keeps its stage-3 model selection on validation seeds at every checkpoint); choosing another train
+  # config on the command line (e.g. `train=quick`) uses that config as is. Sized for the ~2 h full run on
+  # 2 cores: 30 policies, ~5.5 min each on one core (sizing in docs/results_section.md).
   train:
     pretrain_rollouts: 8
     pretrain_epochs: 20

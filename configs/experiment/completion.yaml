@@ -16,7 +16,9 @@ bench:
 
 variants:
   # the oracle (N^M assignments per decision, ~4 s per M = 6 episode) runs as 3 jobs on thirds of the test seeds
-  oracle: {label: Oracle, methods: [oracle], max_tasks: 6, seeds: [0, 1, 2], shard: true}
+  # "Oracle" of the committed results is the Greedy-rule oracle (oracle_greedy); the reference oracle of
+  # dualgraph.baselines.make_method("oracle") (all links, aware split) is a separate row
+  oracle: {label: Oracle, methods: [oracle_greedy], max_tasks: 6, seeds: [0, 1, 2], shard: true}
   heft: {label: HEFT, methods: [heft], seeds: [0]}
   greedy: {label: Greedy, methods: [greedy], seeds: [0]}
   nearest: {label: Nearest, methods: [nearest], seeds: [0]}

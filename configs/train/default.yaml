@@ -1,9 +1,15 @@
-# Default budget: all three stages in <= 15 min on a 2-core machine.
+# The default recipe's budget: imitation (expert round + 2 DAgger rounds), predictor pretraining and a
+# short joint RL stage, <= 15 min on a 2-core machine (README "Learning" has the measured wall time).
 _target_: dualgraph.rl.stages.TrainConfig
+imitation_episodes: 1500     # per round (oracle-labelled episodes, N = 5, M = 1..6)
+imitation_rounds: 2          # DAgger rounds after the expert round
+imitation_val_episodes: 100  # held-out episodes for the imitation model selection
+imitation_epochs: 30
+imitation_jobs: 2            # worker processes for the oracle labels
 pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3
-assign_updates: 200
-joint_updates: 600
-checkpoint_every: 30
-validate_seeds: 4     # model selection in stage 3: greedy policy on 4 x 6 validation episodes per checkpoint
+assign_updates: 0            # stage 2 is replaced by imitation
+joint_updates: 60
+checkpoint_every: 25
+validate_seeds: 4            # model selection in stage 3 (greedy policy, 4 x 6 validation episodes)

@@ -6,3 +6,8 @@ pretrain_lr: 1.0e-3
 assign_updates: 2
 joint_updates: 2
 checkpoint_every: 2
+imitation_episodes: 0     # the default recipe's stage 0 (a smoke test sets e.g. 20)
+imitation_rounds: 1
+imitation_val_episodes: 10
+imitation_epochs: 3
+imitation_jobs: 1

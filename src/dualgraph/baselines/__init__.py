@@ -38,8 +38,13 @@ Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines.rul
   best ``w_success * N_succ - w_time * T_total`` (eq. eqTerminalReward's terminal part; ties: lower makespan,
   then the first assignment in lexicographic order). Deterministic for any ``n_jobs``. It is optimal over Y
   for its rule only, and assumes the decision is kept to the end (no later reconfiguration): HEFT, which
-  also picks the split, can beat it. The rule defaults to Greedy's, so Greedy's decision is one of those it
-  scores and its objective is never lower.
+  also picks the split, can beat it. The class's rule defaults to Greedy's, so Greedy's decision is one of
+  those it scores and its objective is never lower.
+- **Names** (:func:`make_method`): ``oracle`` is the reference oracle, every Y under **all candidate links
+  and the aware split** (:data:`~dualgraph.baselines.oracle.STRONG_RULE`; the best fixed rule measured, 9.7 %
+  below the Greedy-rule oracle on M = 1..6); ``oracle_greedy`` is the earlier one (Greedy's scored topology
+  and mean split, the ``Oracle`` of the committed sweep results). ``heft_all`` is HEFT on every candidate
+  link (stronger than HEFT's scored topology on the test grid).
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ from typing import Any
 from dualgraph.baselines.base import METHOD_NAMES, RATE_MODES, Method
 from dualgraph.baselines.greedy import Greedy
 from dualgraph.baselines.heft import HEFT
-from dualgraph.baselines.oracle import Oracle
+from dualgraph.baselines.oracle import STRONG_RULE, Oracle
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.baselines.simple import Nearest, RandomBaseline, ResourcePriority
 from dualgraph.physics.objective import objective
@@ -78,8 +83,16 @@ def make_method(name: str, **kwargs: Any) -> Method:
         "resource": ResourcePriority,
         "random": RandomBaseline,
         "heft": HEFT,
+        "heft_all": HEFT,
         "oracle": Oracle,
+        "oracle_greedy": Oracle,
     }
     if name not in classes:
         raise ValueError(f"method: must be one of {METHOD_NAMES}, got {name!r}")
-    return classes[name](**kwargs)
+    if name == "heft_all":
+        kwargs = {"topology": "all", **kwargs}
+    if name == "oracle":
+        kwargs = {"rule": STRONG_RULE, **kwargs}
+    method = classes[name](**kwargs)
+    method.name = name
+    return method

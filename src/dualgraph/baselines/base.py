@@ -18,7 +18,7 @@ from dualgraph.physics.decision import Decision
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 
-METHOD_NAMES = ("greedy", "nearest", "resource", "random", "heft", "oracle")
+METHOD_NAMES = ("greedy", "nearest", "resource", "random", "heft", "heft_all", "oracle", "oracle_greedy")
 RATE_MODES = ("estimate", "allocate")
 
 

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
+import numpy as np
+
 from dualgraph.baselines.base import RATE_MODES, Method, _decision, _state
 from dualgraph.baselines.rules import (
     DecisionRule,
@@ -152,3 +154,44 @@ class Oracle(Method):
             with ProcessPoolExecutor(max_workers=self.n_jobs) as ex:
                 best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:]))
         return _decision(topo, rows, job.assign(best[2]))
+
+
+STRONG_RULE = DecisionRule("all", "aware")  # the reference oracle's rule: every candidate link, aware split
+
+
+def assignment_values(
+    scenario: Scenario,
+    timeline: Timeline | None = None,
+    rule: DecisionRule = STRONG_RULE,
+    w_success: float = DEFAULT_WEIGHTS.success,
+    w_time: float = DEFAULT_WEIGHTS.time,
+) -> tuple[list[int], np.ndarray]:
+    """The oracle's assignment and, per task m and UAV i, the best objective over every assignment of the
+    pending tasks with ``Y_m = i`` (``Q[m, i]``, NaN on started tasks), under ``rule``.
+
+    The same enumeration and ordering as :class:`Oracle` (its argmax is the oracle's decision); the values
+    label the imitation stage (:mod:`dualgraph.rl.imitation`). Shapes: ``Q`` ``[M, N]``.
+    """
+    base, pending, fixed = _state(scenario, timeline)
+    topo, rows = rule.table(scenario)
+    job = _OracleJob(
+        scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
+        w_success, w_time, "allocate", "kkt",
+    )  # fmt: skip
+    n, p = scenario.n_uavs, len(pending)
+    cache = _RateCache(job)
+    obj = np.empty(n**p)
+    span = np.empty(n**p)
+    for k in range(n**p):
+        assign = job.assign(k)
+        tl = fork_timeline(base)
+        tl.apply(assign, [job.rows[m][i] for m, i in enumerate(assign)], cache.rates(assign))
+        tl.run()
+        out = tl.outcome()
+        obj[k], span[k] = objective(out, w_success, w_time), out.makespan
+    order = np.lexsort((np.arange(n**p), span, -obj))  # the oracle's key: objective, makespan, index
+    q = np.full((scenario.n_tasks, n), np.nan)
+    table = obj.reshape((n,) * p)
+    for a, m in enumerate(pending):
+        q[m] = table.max(axis=tuple(b for b in range(p) if b != a)) if p > 1 else table
+    return job.assign(int(order[0])), q

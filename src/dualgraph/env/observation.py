@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from gymnasium import spaces
 
-from dualgraph.physics.scenario import TASK_COLUMNS, UAV_COLUMNS, TaskCol
+from dualgraph.physics.channel import full_band_rates
+from dualgraph.physics.scenario import TASK_COLUMNS, UAV_COLUMNS, TaskCol, UavCol
 
 if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
@@ -39,6 +40,7 @@ BMAX_SCALE = 42.0  # MHz
 FREQ_SCALE = 14.0  # GHz
 ACC_SCALE = 4.0  # m/s^2
 LOG_GAIN_SCALE = 4.0  # edge feature 0 is log10(g_ij) / 4 (g = 1e4 at 1 m -> 1.0)
+RATE_SCALE = 100.0  # Mbit/s: link_rate
 OBS_BOUND = 100.0  # every feature is clipped to [-OBS_BOUND, OBS_BOUND]
 
 TASK_FEATURES = (
@@ -100,6 +102,7 @@ def observation_space(max_tasks: int, max_uavs: int) -> spaces.Dict:
             "task_features": box((mt, len(TASK_FEATURES))),  # [M, F_task]
             "uav_features": box((nu, len(UAV_FEATURES))),  # [N, F_uav]
             "edge_features": box((nu, nu, 2)),  # [N, N, 2]: log10(g)/4, rho_LOS on candidate links
+            "link_rate": box((nu, nu), 0.0, OBS_BOUND),  # [N, N]: full-band rate R1_ij / RATE_SCALE
             "task_adj": box((mt, mt), 0.0, 1.0),  # [M, M]: A_Task[p, m] = 1 iff m after p
             "candidate_adj": box((nu, nu), 0.0, 1.0),  # [N, N]
             "topology_mask": box((n_pairs,), 0.0, 1.0),  # [N(N-1)/2] candidate pairs, triu order
@@ -158,6 +161,12 @@ class ObsStatic:
             ef[i, j, 0] = ef[j, i, 0] = math.log10(lk.gain) / LOG_GAIN_SCALE
             ef[i, j, 1] = ef[j, i, 1] = lk.los
             ca[i, j] = ca[j, i] = 1.0
+        lr = np.zeros((max_uavs, max_uavs), dtype=np.float32)  # candidate links only
+        ua = scenario.uav_array
+        r1 = full_band_rates(
+            ua[:, UavCol.B_MAX], ua[:, UavCol.P_MAX], scenario.eq_gain_matrix, scenario.params.N0
+        )
+        lr[:n, :n] = np.where(ca[:n, :n] > 0, r1, 0.0) / RATE_SCALE
         ta = np.zeros((max_tasks, max_tasks), dtype=np.float32)
         for p, q in scenario.deps:
             ta[p, q] = 1.0
@@ -167,12 +176,13 @@ class ObsStatic:
         task_mask[:m] = 1.0
         uav_mask = np.zeros(max_uavs, dtype=np.float32)
         uav_mask[:n] = 1.0
-        for a in (tf, uf, ef):
+        for a in (tf, uf, ef, lr):
             np.clip(a, -OBS_BOUND, OBS_BOUND, out=a)
         self.arrays = {
             "task_features": tf,
             "uav_features": uf,
             "edge_features": ef,
+            "link_rate": lr,
             "task_adj": ta,
             "candidate_adj": ca,
             "topology_mask": self.pair_candidate.astype(np.float32),
@@ -239,6 +249,7 @@ def build_observation(st: ObsStatic, tl: Timeline) -> dict[str, np.ndarray]:
         "task_features": tf,
         "uav_features": uf,
         "edge_features": a["edge_features"].copy(),
+        "link_rate": a["link_rate"].copy(),
         "task_adj": a["task_adj"].copy(),
         "candidate_adj": a["candidate_adj"].copy(),
         "topology_mask": a["topology_mask"].copy(),

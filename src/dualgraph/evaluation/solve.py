@@ -1,4 +1,5 @@
-"""Scenario files decided at t = 0 by a method, allocated and simulated (the library side of ``solve``)."""
+"""Scenario files decided by a method, allocated and simulated (the library side of ``solve``): once at
+t = 0, or with decision epochs (``replan=True``) exactly as the evaluation harness runs an episode."""
 
 from __future__ import annotations
 
@@ -11,12 +12,26 @@ from dualgraph.physics.scenario import load_scenario
 
 # ---------------------------------------------------------------------------------------------- solve command
 def solve_files(
-    paths: Sequence[str], method: str | Method, allocator: str = "kkt", **method_kwargs: Any
+    paths: Sequence[str],
+    method: str | Method,
+    allocator: str = "kkt",
+    replan: bool = False,
+    **method_kwargs: Any,
 ) -> list[dict[str, Any]]:
-    """Decide each scenario file with ``method`` at t = 0, allocate and simulate.
+    """Decide each scenario file with ``method``, allocate and simulate.
+
+    Args:
+        paths: scenario (or case) files.
+        method: a method or its name (:func:`dualgraph.baselines.make_method` with ``method_kwargs``).
+        allocator: the allocation method.
+        replan: decide once at t = 0 (False) or at every decision epoch, re-deciding the pending tasks
+            after each task completion (True: the env with ``reconfigure=True``, as
+            :func:`dualgraph.evaluation.run_episode` runs an episode).
 
     Returns:
-        Per file ``{"file", "method", "decision" (§9), "rates" (§9 list), "feasible", "outcome"}``.
+        Per file ``{"file", "method", "decision" (§9), "rates" (§9 list), "feasible", "outcome"}``; with
+        ``replan`` the decision and rates are the first epoch's, the outcome is the whole episode's and
+        holds ``reconfigurations`` (decisions after the first) and ``feasible`` is over all epochs.
     """
     from dualgraph.physics.allocation import allocate
     from dualgraph.physics.timeline.simulate import simulate
@@ -26,6 +41,9 @@ def solve_files(
     for path in paths:
         sc = load_scenario(path)
         meth.reset(0)
+        if replan:
+            out.append(_replan(str(path), sc, meth, allocator))
+            continue
         dec = meth.decide(sc)
         alloc = allocate(sc, dec, method=allocator)
         res = simulate(sc, dec, rates=alloc.rates)
@@ -40,3 +58,31 @@ def solve_files(
             }
         )
     return out
+
+
+def _replan(path: str, sc: Any, meth: Method, allocator: str) -> dict[str, Any]:
+    """One episode of ``meth`` on ``sc`` with decision epochs (the env, reconfiguration on)."""
+    from dualgraph.env import UAVTaskAllocationEnv
+    from dualgraph.physics.allocation import allocate
+    from dualgraph.physics.decision import pending_loads
+
+    env = UAVTaskAllocationEnv(n_uavs=sc.n_uavs, n_tasks=sc.n_tasks, reconfigure=True, allocator=allocator)
+    env.reset(seed=0, options={"scenario": sc})
+    first, feasible, done, info = None, True, False, {}
+    while not done:
+        tl = env.timeline
+        dec = meth.decide(env.scenario, tl)
+        if first is None:
+            alloc = allocate(env.scenario, pending_loads(dec, tl.unstarted), method=allocator)
+            first = (dec, alloc)
+        _, _, done, _, info = env.step(env.decision_to_action(dec))
+        feasible = feasible and bool(info["allocation_feasible"])
+    outcome = {**info["outcome"].to_dict(), "reconfigurations": int(info["reconfigurations"])}
+    return {
+        "file": path,
+        "method": meth.name,
+        "decision": first[0].to_dict(),
+        "rates": first[1].rates_list(),
+        "feasible": feasible,
+        "outcome": outcome,
+    }

@@ -20,7 +20,8 @@ class GraphBatch:
         task_x ``[B, M, Ft]``; task_mask, pending ``[B, M]`` bool; task_adj ``[B, M, M]`` bool;
         uav_x ``[B, N, Fu]``; uav_mask ``[B, N]`` bool; cand_adj ``[B, N, N]`` bool;
         edge_x ``[B, N, N, E]``; pair_x ``[B, M, N, P]`` (task-UAV pair features); queue ``[B, N, Q]``;
-        started_uav ``[B, M, N]`` (one-hot sensing UAV of started tasks).
+        started_uav ``[B, M, N]`` (one-hot sensing UAV of started tasks); link_rate ``[B, N, N]`` (full-band
+        rate ``R1_ij``, Mbit/s); tau_cmp ``[B, M, N]`` (compute time of one Mbit of task m at UAV j, s).
     """
 
     task_x: Tensor
@@ -34,6 +35,8 @@ class GraphBatch:
     pair_x: Tensor
     queue: Tensor
     started_uav: Tensor
+    link_rate: Tensor  # [B, N, N] full-band rate R1_ij in Mbit/s (0 off candidate links)
+    tau_cmp: Tensor  # [B, M, N] compute time per Mbit kappa_j c_m / f_j in s
 
     def index(self, idx: Tensor | slice) -> GraphBatch:
         return GraphBatch(**{k: v[idx] for k, v in self.__dict__.items()})

@@ -37,7 +37,7 @@ class AssignHead(nn.Module):
         q = self.w_q(torch.cat([enc.z_task, enc.z_graph[:, None].expand(-1, m, -1)], -1))  # [B, M, D]
         k = self.w_k(enc.z_uav)  # [B, N, D]
         s = torch.einsum("bmd,bnd->bmn", q, k) * self.scale  # [B, M, N]
-        s = s + self.pair(g.pair_x).squeeze(-1)
+        s = s + self.pair(g.pair_x[..., : self.pair[0].in_features]).squeeze(-1)  # paper: 3 columns
         return s.masked_fill(~g.uav_mask[:, None, :], NEG)
 
 
@@ -61,20 +61,47 @@ class TopologyHead(nn.Module):
         return self.phi(torch.cat([zi + zj, zi * zj, e, zg], -1)).squeeze(-1)  # [B, N, N]
 
 
+SPLIT_PRIORS = ("none", "aware")
+
+
 class SplitHead(nn.Module):
     """Implements eq. eqSplitProb: logits ``phi_X(z_i, z_j, z_m, z_G, e_ij)`` over computing UAVs j for the
     task's sensing UAV i, masked to ``C_{i,m} = {i} ∪ N_i(A)`` (``e_ii = 0``).
 
     The split distribution is a Dirichlet with concentration ``c * softmax + alpha_min`` over ``C``; its
-    mean is (up to ``alpha_min``) the masked softmax of the paper.
+    mean is (up to ``alpha_min``) the masked softmax of the paper. With ``prior="aware"`` (beyond the paper)
+    ``phi_X`` is a correction added to the logits of the aware rule (:meth:`aware_logits`) and starts at zero,
+    so the initial split is the queue-free water-filling optimum instead of a random one.
 
     Shapes: assign ``[B, M]``, adj ``[B, N, N]`` bool → logits ``[B, M, N]``, support ``[B, M, N]`` bool.
     """
 
-    def __init__(self, d: int, d_edge: int, concentration: float = 20.0):
+    def __init__(self, d: int, d_edge: int, concentration: float = 20.0, prior: str = "none"):
         super().__init__()
+        if prior not in SPLIT_PRIORS:
+            raise ValueError(f"split_prior: must be one of {SPLIT_PRIORS}, got {prior!r}")
         self.phi = mlp(4 * d + d_edge, d, 1)
         self.log_conc = nn.Parameter(torch.tensor(math.log(concentration)))
+        self.prior = prior
+        if prior == "aware":  # start exactly at the aware rule: the correction is zero at initialisation
+            nn.init.zeros_(self.phi[-1].weight)
+            nn.init.zeros_(self.phi[-1].bias)
+
+    @staticmethod
+    def aware_logits(g: GraphBatch, assign: Tensor, adj: Tensor) -> Tensor:
+        """``log(1 / tau_j)``: the ``aware`` split rule of the baselines (:func:`dualgraph.baselines.rules.
+        split_row`) as logits, under the retained links ``adj``. ``tau_j = [j != i] k_i / R1_ij + kappa_j c_m
+        / f_j`` is the time one Mbit of task m spends in transmission and computation at j, with ``k_i`` the
+        retained degree of the sensing UAV i (equal share of ``B_i`` and ``P_i``, :func:`dualgraph.physics.
+        channel.full_band_rates`). Shapes: assign ``[B, M]``, adj ``[B, N, N]`` bool → ``[B, M, N]``."""
+        b, m = assign.shape
+        n = adj.shape[1]
+        deg = adj.sum(-1).clamp_min(1).float()  # [B, N]
+        r1 = torch.gather(g.link_rate, 1, assign[..., None].expand(b, m, n))  # [B, M, N] R1 of (i_m, j)
+        k = torch.gather(deg, 1, assign)[..., None]  # [B, M, 1]
+        own = nn.functional.one_hot(assign, n).bool()
+        tx = torch.where(own, torch.zeros_like(r1), k / r1.clamp_min(1e-9))  # [B, M, N] s / Mbit
+        return -torch.log((tx + g.tau_cmp).clamp_min(1e-9))
 
     def support(self, assign: Tensor, adj: Tensor, g: GraphBatch) -> Tensor:
         b, m = assign.shape
@@ -99,7 +126,10 @@ class SplitHead(nn.Module):
             ],
             -1,
         )
-        return self.phi(x).squeeze(-1), self.support(assign, adj, g)
+        logits = self.phi(x).squeeze(-1)  # [B, M, N]
+        if self.prior == "aware":
+            logits = logits + self.aware_logits(g, assign, adj)
+        return logits, self.support(assign, adj, g)
 
 
 # ---------------------------------------------------------------- distributions
@@ -147,14 +177,17 @@ def dirichlet_logp_entropy(alpha: Tensor, x: Tensor, support: Tensor, rows: Tens
 
 def sample_dirichlet(alpha: Tensor, support: Tensor, gen: torch.Generator | None) -> Tensor:
     """Gamma-normalisation sampling restricted to the support; rows sum to 1 over it."""
-    gam = torch._standard_gamma(alpha, generator=gen) if gen is not None else torch._standard_gamma(alpha)
+    # the generator is a CPU one: draw on the CPU, then move (same numbers on every device)
+    a = alpha.cpu()
+    gam = torch._standard_gamma(a, generator=gen) if gen is not None else torch._standard_gamma(a)
+    gam = gam.to(alpha.device)
     gam = gam.clamp_min(1e-12) * support
     return gam / gam.sum(-1, keepdim=True).clamp_min(1e-12)
 
 
 def sample_categorical(logits: Tensor, gen: torch.Generator | None) -> Tensor:
     """Gumbel-max sampling with an explicit generator. logits ``[..., N]`` → indices ``[...]``."""
-    u = torch.rand(logits.shape, generator=gen, device=logits.device).clamp(1e-10, 1 - 1e-10)
+    u = torch.rand(logits.shape, generator=gen).to(logits.device).clamp(1e-10, 1 - 1e-10)  # CPU generator
     return (logits - torch.log(-torch.log(u))).argmax(-1)
 
 

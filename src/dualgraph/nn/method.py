@@ -7,8 +7,9 @@ import torch
 
 from dualgraph.baselines import Method
 from dualgraph.env.observation import build_observation, obs_static
-from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch
+from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch, resolve_device
 from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.objective import DEFAULT_WEIGHTS
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 
@@ -55,6 +56,7 @@ class PolicyMethod(Method):
             ``"simulator"`` (beyond the paper: each candidate is allocated and simulated to the end from the
             current state, held fixed; the best ``omega1 N_succ - omega2 T_total`` wins, ties to the first).
         seed: seed of the sampling generator (re-seeded per episode by :meth:`reset`).
+        device: ``"auto"`` | ``"cpu"`` | ``"cuda"`` for the network (None: where the policy already is).
     """
 
     def __init__(
@@ -65,10 +67,13 @@ class PolicyMethod(Method):
         selector: str = "predictor",
         seed: int = 0,
         name: str = "policy",
-        omega: tuple[float, float] = (1.0, 0.05),
+        omega: tuple[float, float] = (DEFAULT_WEIGHTS.success, DEFAULT_WEIGHTS.time),
+        device: str | None = None,
     ):
         if selector not in ("predictor", "simulator"):
             raise ValueError(f"selector: must be 'predictor' or 'simulator', got {selector!r}")
+        if device is not None:
+            policy = policy.to(resolve_device(device))
         self.policy, self.mode, self.k, self.selector, self.name = policy.eval(), mode, k, selector, name
         self.omega = omega
         self.gen = torch.Generator().manual_seed(seed)
@@ -91,7 +96,7 @@ class PolicyMethod(Method):
         from dualgraph.physics.allocation import allocate
         from dualgraph.physics.objective import objective
 
-        g = obs_to_batch(obs)
+        g = obs_to_batch(obs, self.policy.device)
         with torch.no_grad():
             cands, _, _ = self.policy.candidates(g, self.policy.encode(g), self.mode, self.k, self.gen)
         best, best_key = None, None

@@ -10,11 +10,17 @@ import torch
 from torch import Tensor, nn
 
 from dualgraph.env.observation import (
+    CYCLES_SCALE,
+    DATA_SCALE,
+    FREQ_SCALE,
     POS_SCALE,
+    RATE_SCALE,
+    SENSE_SCALE,
     TASK_FEATURES,
     TIME_SCALE,
     UAV_FEATURES,
     VEL_SCALE,
+    TaskFeature,
     UavFeature,
 )
 from dualgraph.nn.encoder import DualGraphEncoder, Encoded, GraphBatch
@@ -35,7 +41,31 @@ from dualgraph.nn.predictor import CompletionPredictor
 
 TOPOLOGY_MODES = ("learn", "all")
 SPLIT_MODES = ("learn", "mean", "none")
-N_PAIR = 3
+FEATURE_SETS = ("paper", "heft")
+PAIR_FEATURES = (
+    "distance",
+    "flight",
+    "flight_after_busy",
+    "sensing",
+    "local_compute",
+    "aware_compute",
+    "eft",
+)
+N_PAIR = {"paper": 3, "heft": len(PAIR_FEATURES)}  # pair columns the assignment head reads
+
+
+DEVICES = ("auto", "cpu", "cuda")
+
+
+def resolve_device(name: str) -> torch.device:
+    """``"auto"``: CUDA when available, else CPU; ``"cuda"`` raises ``ValueError`` without a GPU."""
+    if name not in DEVICES:
+        raise ValueError(f"device: must be one of {DEVICES}, got {name!r}")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device: 'cuda' was asked for but torch sees no CUDA device (use auto or cpu)")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(name)
 
 
 @dataclass
@@ -54,14 +84,21 @@ class PolicyConfig:
     split: str = "learn"
     concentration: float = 20.0
     topology_bias: float = 0.0  # initial logit of the topology head (2.0: keep ~88 % of candidate links)
+    features: str = "paper"  # "heft": all PAIR_FEATURES (sensing, compute and finish estimates) enter phi_Y
+    split_prior: str = "none"  # "aware": phi_X corrects the logits of the aware split rule (zero at start)
+    split_entropy: bool = True  # the Dirichlet's differential entropy enters the entropy (bonus)
 
 
 def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> GraphBatch:
     """Env observation(s) (single or batched numpy dict) → :class:`GraphBatch`.
 
-    Pair features (task m, UAV i): distance from the UAV's (post-job) position to the task centre, the
-    flight-time estimate ``d / v_max`` and that plus the UAV's time until free for sensing (time units of
-    the env, :data:`TIME_SCALE` s).
+    Pair features (task m, UAV i, :data:`PAIR_FEATURES`; time units of the env, :data:`TIME_SCALE` s): the
+    paper recipe's three, distance from the UAV's (post-job) position to the task centre, the flight-time
+    estimate ``d / v_max`` and that plus the UAV's time until free for sensing; then (``features="heft"``) the
+    sensing time ``L_m / rho_i``, the local compute time ``kappa_i c_m L_m / f_i``, the compute time under
+    the aware split over every candidate link ``L_m / sum_j 1 / tau_ij`` (queues ignored), and the earliest
+    finish estimate ``max(flight after busy, until ready + flight) + sensing + aware compute`` (HEFT's EFT
+    without queues).
     """
     t = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32, device=device) for k, v in obs.items()}
     if t["task_features"].dim() == 2:
@@ -71,7 +108,28 @@ def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> Gra
     dist = diff.norm(dim=-1)  # in POS_SCALE units
     v = (uf[..., UavFeature.V_MAX] * VEL_SCALE).clamp_min(1e-3)  # [B, N] m/s
     fly = dist * POS_SCALE / v[:, None, :] / TIME_SCALE
-    pair = torch.stack([dist, fly, fly + uf[:, None, :, UavFeature.SENSING_BUSY]], -1)  # [B, M, N, 3]
+    busy = fly + uf[:, None, :, UavFeature.SENSING_BUSY]  # [B, M, N]
+    start = torch.maximum(busy, tf[..., TaskFeature.UNTIL_READY][:, :, None] + fly)
+    data = tf[..., TaskFeature.DATA] * DATA_SCALE  # [B, M] Mbit
+    sense = (uf[..., UavFeature.SENSE_RATE] * SENSE_SCALE).clamp_min(1e-6)  # [B, N] Mbit/s
+    t_sen = data[:, :, None] / sense[:, None, :] / TIME_SCALE
+    freq = (uf[..., UavFeature.CPU_FREQ] * FREQ_SCALE).clamp_min(1e-6)  # [B, N] GHz
+    cyc = tf[..., TaskFeature.CYCLES_PER_BIT] * CYCLES_SCALE  # [B, M] Gcycles/Mbit
+    tau_cmp = uf[..., UavFeature.KAPPA][:, None, :] * cyc[:, :, None] / freq[:, None, :]  # [B, M, N] s/Mbit
+    link_rate = t["link_rate"] * RATE_SCALE if "link_rate" in t else torch.zeros_like(t["candidate_adj"])
+    cand = (t["candidate_adj"] > 0.5) & (link_rate > 0)  # [B, N, N]
+    deg = cand.sum(-1, keepdim=True).clamp_min(1)  # [B, N, 1]
+    inf = torch.full_like(link_rate, float("inf"))
+    tau_tx = torch.where(cand, deg / link_rate.clamp_min(1e-9), inf)  # all candidate links, equal shares
+    tau_tx = tau_tx.masked_fill(torch.eye(tau_tx.shape[-1], dtype=torch.bool, device=tau_tx.device), 0.0)
+    speed = 1.0 / (tau_tx[:, None] + tau_cmp[:, :, None, :])  # [B, M, N(i), N(j)] Mbit/s at j
+    speed = speed.masked_fill(~(t["uav_mask"] > 0.5)[:, None, None, :], 0.0).sum(-1)  # [B, M, N]
+    t_aware = data[:, :, None] / speed.clamp_min(1e-9) / TIME_SCALE
+    t_local = data[:, :, None] * tau_cmp / TIME_SCALE
+    eft = start + t_sen + t_aware
+    pair = torch.stack([dist, fly, busy, t_sen, t_local, t_aware, eft], -1).clamp(
+        -100.0, 100.0
+    )  # [B, M, N, 7]
     return GraphBatch(
         task_x=tf,
         task_mask=t["task_mask"] > 0.5,
@@ -84,6 +142,8 @@ def obs_to_batch(obs: dict[str, Any], device: str | torch.device = "cpu") -> Gra
         pair_x=pair,
         queue=uf[..., UavFeature.SENSING_BUSY : UavFeature.COMPUTE_BUSY + 1],
         started_uav=t["started_uav"],
+        link_rate=link_rate,
+        tau_cmp=tau_cmp,
     )
 
 
@@ -147,18 +207,24 @@ class DualGraphPolicy(nn.Module):
             raise ValueError(f"topology: must be one of {TOPOLOGY_MODES}, got {cfg.topology!r}")
         if cfg.split not in SPLIT_MODES:
             raise ValueError(f"split: must be one of {SPLIT_MODES}, got {cfg.split!r}")
+        if cfg.features not in FEATURE_SETS:
+            raise ValueError(f"features: must be one of {FEATURE_SETS}, got {cfg.features!r}")
         self.config = cfg
         d = cfg.hidden
         self.encoder = DualGraphEncoder(
             cfg.d_task, cfg.d_uav, cfg.d_edge, d, cfg.rounds, cfg.layers, cfg.heads, cfg.encoder
         )
-        self.assign_head = AssignHead(d, N_PAIR)
+        self.assign_head = AssignHead(d, N_PAIR[cfg.features])
         self.topology_head = TopologyHead(d, cfg.d_edge)
-        self.split_head = SplitHead(d, cfg.d_edge, cfg.concentration)
+        self.split_head = SplitHead(d, cfg.d_edge, cfg.concentration, prior=cfg.split_prior)
         self.value_head = mlp(d, d, 1)
         self.predictor = CompletionPredictor(d)
         nn.init.orthogonal_(self.value_head[-1].weight, 1.0)
         nn.init.constant_(self.topology_head.phi[-1].bias, cfg.topology_bias)
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.parameters()).device
 
     # ------------------------------------------------------------------ pieces
     def encode(self, g: GraphBatch) -> Encoded:
@@ -189,7 +255,7 @@ class DualGraphPolicy(nn.Module):
             adj = cand
         else:
             p = torch.sigmoid(self.topology_head(enc, g))
-            u = torch.rand(p.shape, generator=gen, device=p.device)
+            u = torch.rand(p.shape, generator=gen).to(p.device)  # CPU generator, any device
             bits = (p > 0.5) if greedy else (u < p)
             bits = bits & upper_pairs(cand)
             adj = bits | bits.transpose(1, 2)
@@ -205,10 +271,17 @@ class DualGraphPolicy(nn.Module):
             split = self._split_fixed(support, assign)
         return Actions(assign, adj, split * g.task_mask[..., None])
 
-    def log_prob_entropy(self, g: GraphBatch, enc: Encoded, act: Actions) -> tuple[Tensor, Tensor]:
-        """Joint log-prob and entropy of ``act`` (sums of the learned parts, eq. eqJointPolicyFactor)."""
+    def log_prob_entropy(
+        self, g: GraphBatch, enc: Encoded, act: Actions, rows: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """Joint log-prob and entropy of ``act`` (sums of the learned parts, eq. eqJointPolicyFactor).
+
+        ``rows`` ``[B, M]`` bool: the task rows whose Y and X terms count (default: every pending task); the
+        default recipe passes the rows that act, i.e. start sensing before the next decision epoch (the
+        others are decided again then)."""
+        rows = g.pending if rows is None else rows & g.pending
         logits_y = self.assign_head(enc, g)
-        lp, ent = categorical_logp_entropy(logits_y, act.assign, g.pending.float())
+        lp, ent = categorical_logp_entropy(logits_y, act.assign, rows.float())
         cand = g.cand_adj & g.uav_mask[:, :, None] & g.uav_mask[:, None, :]
         if self.config.topology == "learn":
             lpa, enta = bernoulli_logp_entropy(self.topology_head(enc, g), act.adj, upper_pairs(cand).float())
@@ -217,8 +290,10 @@ class DualGraphPolicy(nn.Module):
             adj = act.adj & cand
             logits_x, support = self.split_head(enc, g, act.assign, adj)
             alpha = dirichlet_params(logits_x, support, self.split_head.log_conc)
-            lpx, entx = dirichlet_logp_entropy(alpha, act.split, support, g.pending)
-            lp, ent = lp + lpx, ent + entx
+            lpx, entx = dirichlet_logp_entropy(alpha, act.split, support, rows)
+            lp = lp + lpx
+            if self.config.split_entropy:
+                ent = ent + entx
         return lp, ent
 
     def predict(self, g: GraphBatch, enc: Encoded, act: Actions) -> tuple[Tensor, Tensor]:
@@ -248,7 +323,7 @@ class DualGraphPolicy(nn.Module):
         Returns:
             ``(actions, info)`` with ``info["log_prob"]``, ``info["value"]``, ``info["t_pred"]``.
         """
-        g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs)
+        g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs, self.device)
         enc = self.encode(g)
         b = g.task_x.shape[0]
         k = max(1, int(k))
@@ -283,7 +358,7 @@ class DualGraphPolicy(nn.Module):
         self, obs: dict[str, Any] | GraphBatch, actions: Actions
     ) -> tuple[Tensor, Tensor, Tensor]:
         """``(log_prob [B], entropy [B], value [B])`` of given actions (for the PPO update)."""
-        g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs)
+        g = obs if isinstance(obs, GraphBatch) else obs_to_batch(obs, self.device)
         enc = self.encode(g)
         lp, ent = self.log_prob_entropy(g, enc, actions)
         return lp, ent, self.value(enc)

@@ -58,3 +58,17 @@ def pmin_derivative(b: np.ndarray, g_bar: np.ndarray, n0: float, r_min: float) -
     u = LN2 * r_min / np.asarray(b, dtype=float)
     with np.errstate(over="ignore", invalid="ignore"):
         return (n0 / g_bar) * (np.expm1(u) - u * np.exp(u))
+
+
+def full_band_rates(b_max: np.ndarray, p_max: np.ndarray, g_bar: np.ndarray, n0: float) -> np.ndarray:
+    """``R1_ij = B_i log2(1 + P_i g_bar_ij / (N0 B_i))``, Mbit/s, ``[N, N]`` (eq. eqScaCommRate at the whole
+    band and power of transmitter i).
+
+    The equal-share estimate of the baselines' ``aware`` split (``b = B_i / k``, ``p = P_i / k`` on each of k
+    retained out-links) is ``R1_ij / k``: the SNR ``p g / (N0 b)`` does not depend on k. Diagonal: 0.
+    """
+    b = np.asarray(b_max, dtype=float)[:, None]
+    p = np.asarray(p_max, dtype=float)[:, None]
+    r = b * np.log2(1.0 + p * np.asarray(g_bar, dtype=float) / (n0 * b))
+    np.fill_diagonal(r, 0.0)
+    return r

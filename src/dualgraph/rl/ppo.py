@@ -15,9 +15,13 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from dualgraph.evaluation.seeds import TRAIN_SEED_LIMIT
 from dualgraph.nn.encoder import GraphBatch
 from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch
 from dualgraph.nn.predictor import prediction_loss
+from dualgraph.rl.groups import collect_groups
+
+BASELINES = ("critic", "shared")
 
 
 @dataclass
@@ -42,6 +46,14 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     target_kl: float | None = 0.05
     k_candidates: int = 1  # best-of-K during rollouts (1 = plain sampling)
+    baseline: str = "critic"  # "critic": GAE on V (the paper); "shared": group mean of same-scenario returns
+    group_size: int = 4  # "shared": episodes per scenario (n_envs / group_size scenarios per rollout)
+
+    def __post_init__(self) -> None:
+        if self.baseline not in BASELINES:
+            raise ValueError(f"baseline: must be one of {BASELINES}, got {self.baseline!r}")
+        if self.baseline == "shared" and not 2 <= self.group_size <= self.n_envs:
+            raise ValueError(f"group_size: must be in [2, n_envs={self.n_envs}], got {self.group_size}")
 
 
 def gae(
@@ -78,6 +90,7 @@ class Rollout:
     label_finish: Tensor  # [T*E, M]
     episodes: list[dict] = field(default_factory=list)  # finished episodes: reward, makespan, n_success
     decisions_per_s: float = 0.0
+    rows: Tensor | None = None  # [T*E, M] rows whose Y / X terms enter the loss (None: the pending ones)
 
 
 class PPO:
@@ -110,18 +123,29 @@ class PPO:
         self.nan_steps = 0
 
     def reset(self, seed: int) -> None:
+        if self.cfg.baseline == "shared":  # scenario seeds of the groups come from this generator
+            self.seed_rng = np.random.default_rng(seed)
+            return
         self.obs, _ = self.envs.reset(seed=seed)
 
     @torch.no_grad()
     def collect(self) -> Rollout:
-        """Run ``n_steps`` decision epochs in each env."""
+        """Run ``n_steps`` decision epochs in each env (``baseline="critic"``), or one episode per env in
+        groups of ``group_size`` on the same scenario (``baseline="shared"``, :mod:`dualgraph.rl.groups`)."""
         cfg, pol = self.cfg, self.policy
+        if cfg.baseline == "shared":
+            pol.eval()
+            n_groups = max(1, cfg.n_envs // cfg.group_size)
+            seeds = self.seed_rng.integers(TRAIN_SEED_LIMIT, size=n_groups).tolist()
+            return Rollout(
+                **collect_groups(pol, self.envs, cfg.group_size, seeds, self.gen, cfg.k_candidates)
+            )
         pol.eval()
         obs_l, act_l, lp_l, v_l, r_l, d_l, lt_l, lf_l = [], [], [], [], [], [], [], []
         episodes = []
         t0 = time.perf_counter()
         for _ in range(cfg.n_steps):
-            g = obs_to_batch(self.obs)
+            g = obs_to_batch(self.obs, pol.device)
             act, info = pol.act(g, mode="sample", k=cfg.k_candidates, generator=self.gen)
             obs, reward, term, trunc, infos = self.envs.step(_stack_actions(act.to_env()))
             done = np.logical_or(term, trunc)
@@ -129,11 +153,11 @@ class PPO:
             act_l.append(act)
             lp_l.append(info["log_prob"])
             v_l.append(info["value"])
-            r_l.append(torch.as_tensor(reward, dtype=torch.float32))
-            d_l.append(torch.as_tensor(done))
+            r_l.append(torch.as_tensor(reward, dtype=torch.float32, device=pol.device))
+            d_l.append(torch.as_tensor(done, device=pol.device))
             lab_t, lab_f = _labels(infos, done, cfg.n_envs, g.task_x.shape[1])
-            lt_l.append(lab_t)
-            lf_l.append(lab_f)
+            lt_l.append(lab_t.to(pol.device))
+            lf_l.append(lab_f.to(pol.device))
             self.ep_return += reward
             for e in np.flatnonzero(done):
                 fi = infos["final_info"]
@@ -149,7 +173,7 @@ class PPO:
                 self.ep_return[e] = 0.0
             self.obs = obs
         elapsed = time.perf_counter() - t0
-        next_value = pol.value(pol.encode(obs_to_batch(self.obs)))
+        next_value = pol.value(pol.encode(obs_to_batch(self.obs, pol.device)))
         rewards, values, dones = torch.stack(r_l), torch.stack(v_l), torch.stack(d_l)
         adv, ret = gae(rewards, values, dones, next_value, cfg.gamma, cfg.gae_lambda)
         return Rollout(
@@ -187,7 +211,8 @@ class PPO:
                 idx = perm[start : start + mb]
                 g, act = ro.obs.index(idx), ro.actions.index(idx)
                 enc = pol.encode(g)
-                new_lp, ent = pol.log_prob_entropy(g, enc, act)
+                rows = None if ro.rows is None else ro.rows[idx]
+                new_lp, ent = pol.log_prob_entropy(g, enc, act, rows)
                 new_v = pol.value(enc)
                 log_ratio = new_lp - ro.log_prob[idx]
                 ratio = log_ratio.exp()
@@ -234,7 +259,7 @@ class PPO:
             if cfg.target_kl is not None and stats and stats["approx_kl"] > cfg.target_kl:  # target-KL stop
                 stop = True
                 break
-        y, v = ro.returns.numpy(), ro.values.numpy()
+        y, v = ro.returns.cpu().numpy(), ro.values.cpu().numpy()
         var_y = np.var(y)
         stats["explained_variance"] = float("nan") if var_y == 0 else float(1 - np.var(y - v) / var_y)
         stats["clipfrac"] = float(np.mean(clipfracs)) if clipfracs else 0.0

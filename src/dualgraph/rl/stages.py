@@ -1,7 +1,13 @@
-"""The three training stages of Sec. IV-A-1, as one resumable :class:`Trainer` (plain Python, no Hydra).
+"""The training stages, as one resumable :class:`Trainer` (plain Python, no Hydra).
 
-1. ``pretrain``: the completion-time predictor on simulated labels of sampled decisions (supervised).
-2. ``assign_rl``: PPO on the assignment Y only (A = all candidate links, X = mean split).
+The paper's three stages (Sec. IV-A-1), preceded by an optional imitation stage (beyond the paper):
+
+0. ``imitate`` (``imitation_episodes > 0``, the default recipe): behaviour cloning of the strong oracle,
+   DAgger-style (:mod:`dualgraph.rl.imitation`).
+1. ``pretrain``: the completion-time predictor on simulated labels of sampled decisions (supervised; with
+   ``pretrain_encoder=False`` the encoder is frozen, so the imitation weights are kept).
+2. ``assign_rl``: PPO on the assignment Y only (A = all candidate links, X = ``assign_split``, the paper's
+   mean split by default).
 3. ``joint_rl``: PPO on Y, A, X, value and predictor (``c_p L_pred`` in the loss).
 """
 
@@ -17,12 +23,13 @@ import torch
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 from dualgraph.evaluation import TRAIN_SEED_LIMIT
-from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig
+from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig, resolve_device
 from dualgraph.nn.predictor import prediction_loss
+from dualgraph.physics.objective import DEFAULT_WEIGHTS
 from dualgraph.rl.checkpoint import load_checkpoint, restore, save_checkpoint
 from dualgraph.rl.ppo import PPO, PPOConfig
 
-STAGES = ("pretrain", "assign_rl", "joint_rl")
+STAGES = ("imitate", "pretrain", "assign_rl", "joint_rl")
 
 
 @dataclass
@@ -33,10 +40,19 @@ class TrainConfig:
     pretrain_rollouts: int = 8
     pretrain_epochs: int = 20
     pretrain_lr: float = 1e-3
+    pretrain_encoder: bool = True  # stage 1 also fits the encoder (the paper); False: the predictor only
+    imitation_episodes: int = 0  # stage 0 (0: skipped, the paper): episodes per round, see ImitationConfig
+    imitation_rounds: int = 1
+    imitation_val_episodes: int = 100
+    imitation_epochs: int = 30
+    imitation_jobs: int = 2
     assign_updates: int = 60
     joint_updates: int = 120
     final_topology: str = "learn"  # stage-3 topology head: "learn" | "all"
     final_split: str = "learn"  # stage-3 split head: "learn" | "mean" | "none"
+    assign_split: str = "mean"  # stage-2 split (the paper: mean); "learn": Y is trained under the policy's X
+    select_initial: bool = False  # model selection in stage 3 also scores the weights it starts from
+    device: str = "cpu"  # "auto" | "cpu" | "cuda" (networks and losses; envs run on the CPU)
     checkpoint_every: int = 20
     validate_seeds: int = 0  # > 0: after each checkpoint of stage 3, score the greedy policy on this many
     #   validation scenarios per (n_tasks, complexity) cell and keep the best weights (model selection)
@@ -55,6 +71,23 @@ def make_vector_env(n_envs: int, env_kwargs: dict[str, Any]) -> SyncVectorEnv:
         [lambda: gym.make("dualgraph/UAVTaskAllocation-v0", **kw) for _ in range(n_envs)],
         autoreset_mode=AutoresetMode.SAME_STEP,
     )
+
+
+class _EnvList(list):
+    """Plain envs for the shared-baseline collector, closed like a vector env."""
+
+    def close(self) -> None:
+        for e in self:
+            e.close()
+
+
+def make_plain_envs(n_envs: int, env_kwargs: dict[str, Any]) -> _EnvList:
+    """``n_envs`` independent ``dualgraph/UAVTaskAllocation-v0`` envs with predictor labels (unwrapped: the
+    group collector resets each with its group's seed)."""
+    import dualgraph.env  # noqa: F401  (registers the env id)
+
+    kw = {**env_kwargs, "predictor_labels": True}
+    return _EnvList(gym.make("dualgraph/UAVTaskAllocation-v0", **kw).unwrapped for _ in range(n_envs))
 
 
 class Trainer:
@@ -87,7 +120,12 @@ class Trainer:
             self.step = int(ck["step"])
         else:
             self.policy = DualGraphPolicy(policy_cfg)
-        self.envs = make_vector_env(ppo_cfg.n_envs, train.env)
+        self.device = resolve_device(train.device)
+        self.policy.to(self.device)
+        if ppo_cfg.baseline == "shared":
+            self.envs = make_plain_envs(ppo_cfg.n_envs, train.env)
+        else:
+            self.envs = make_vector_env(ppo_cfg.n_envs, train.env)
         self.ppo = PPO(self.policy, self.envs, ppo_cfg, self.gen)
         if opt_state is not None:
             self.ppo.optimizer.load_state_dict(opt_state)
@@ -130,6 +168,30 @@ class Trainer:
         return lambda tag, v, step: self.log(f"{prefix}/{tag}", v, step)
 
     # ------------------------------------------------------------------ stages
+    def imitate(self) -> list[dict]:
+        """Stage 0: behaviour cloning of the strong oracle (:func:`dualgraph.rl.imitation.imitate`)."""
+        from dualgraph.rl.imitation import ImitationConfig, imitate
+
+        tc = self.tc
+        cfg = ImitationConfig(
+            episodes=tc.imitation_episodes,
+            rounds=tc.imitation_rounds,
+            val_episodes=tc.imitation_val_episodes,
+            epochs=tc.imitation_epochs,
+            jobs=tc.imitation_jobs,
+        )
+        bar = self._bar(1 + cfg.rounds, "stage 0: imitation of the strong oracle")
+
+        def progress(stats: dict) -> None:
+            bar.update(1)
+            bar.set_postfix(states=stats["states"], val_regret=f"{stats['val_regret']:.4f}")
+
+        self._set_modes(tc.final_topology, tc.final_split)  # DAgger rounds play the final heads
+        env = {k: v for k, v in tc.env.items() if k != "predictor_labels"}
+        hist = imitate(self.policy, env, cfg, self.np_rng, self.gen, TRAIN_SEED_LIMIT, self.log, progress)
+        bar.close()
+        return hist
+
     def pretrain(self) -> list[float]:
         """Stage 1: collect sampled decisions with labels, then fit encoder + predictor (eq.
         eqPredictionLoss). Returns the loss per epoch."""
@@ -142,7 +204,9 @@ class Trainer:
         g = GraphBatch.cat([r.obs for r in ros])
         act = Actions(*(torch.cat([getattr(r.actions, k) for r in ros]) for k in ("assign", "adj", "split")))
         lt, lf = torch.cat([r.label_total for r in ros]), torch.cat([r.label_finish for r in ros])
-        params = list(self.policy.encoder.parameters()) + list(self.policy.predictor.parameters())
+        params = list(self.policy.predictor.parameters())
+        if tc.pretrain_encoder:
+            params = list(self.policy.encoder.parameters()) + params
         opt = torch.optim.Adam(params, lr=tc.pretrain_lr, eps=1e-5)
         n = lt.shape[0]
         mb = max(32, n // 8)
@@ -184,7 +248,8 @@ class Trainer:
             complexity=list(self.tc.validate_complexity),
             reconfigure=bool(env.get("reconfigure", True)),
             omega=tuple(
-                float(env.get(k, d)) for k, d in (("omega1", 1.0), ("omega2", 0.05), ("omega3", 2.0))
+                float(env.get(k, d))
+                for k, d in zip(("omega1", "omega2", "omega3"), DEFAULT_WEIGHTS.as_tuple(), strict=True)
             ),
         )
         return float(np.mean([r.reward for r in recs]))
@@ -199,6 +264,10 @@ class Trainer:
         left = updates - self.updates_done.get(stage, 0)
         select = stage == "joint_rl" and self.tc.validate_seeds > 0
         best = (-np.inf, None)
+        if select and self.tc.select_initial and left > 0:
+            score = self.validate()
+            self.log(f"{stage}/charts/validation_reward", score, self.step)
+            best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
         while left > 0:
             chunk = min(left, self.tc.checkpoint_every)
             hist += self.ppo.train(chunk, log=self._log_prefixed(stage), step0=self.step, bar=bar)
@@ -223,11 +292,15 @@ class Trainer:
         for stage in STAGES:
             if stage in self.done_stages:
                 continue
-            if stage == "pretrain":
+            if stage == "imitate":
+                if tc.imitation_episodes <= 0:
+                    continue  # the paper's recipe: not a stage of it (not recorded as done)
+                self.history[stage] = self.imitate()
+            elif stage == "pretrain":
                 self.history[stage] = self.pretrain()
             elif stage == "assign_rl":
                 self.ppo.cfg.pred_coef = 0.0  # stage 2 trains Y (and V) only
-                self.history[stage] = self.rl(stage, tc.assign_updates, "all", "mean")
+                self.history[stage] = self.rl(stage, tc.assign_updates, "all", tc.assign_split)
                 self.ppo.cfg.pred_coef = pred_coef
             else:
                 self.history[stage] = self.rl(stage, tc.joint_updates, tc.final_topology, tc.final_split)

@@ -1,0 +1,14 @@
+# A longer budget of the default recipe (<= 60 min on 2 cores): more imitation data and DAgger rounds.
+_target_: dualgraph.rl.stages.TrainConfig
+imitation_episodes: 2000
+imitation_rounds: 3
+imitation_val_episodes: 150
+imitation_epochs: 30
+imitation_jobs: 2
+pretrain_rollouts: 8
+pretrain_epochs: 20
+pretrain_lr: 1.0e-3
+assign_updates: 0
+joint_updates: 150
+checkpoint_every: 25
+validate_seeds: 4

@@ -1,0 +1,219 @@
+"""Imitation warm start (stage 0 of the default recipe): behaviour cloning of the strong oracle, DAgger-style.
+
+The expert is :func:`dualgraph.baselines.oracle.assignment_values`: every assignment of the pending tasks
+under all candidate links and the ``aware`` split, simulated to the end from the current state. It gives
+per pending task m and UAV i the best objective ``Q[m, i]`` (``omega1 N_succ - omega2 T_total``) over the
+assignments with ``Y_m = i``; the assignment head is fitted to the soft target ``softmax(Q[m] / tau)``
+(``tau = 0.05``: one second of makespan), which carries the oracle's ranking of every UAV, not only its
+argmax. The topology head is fitted to keep every candidate link (the oracle's). X is not fitted: the
+``aware`` split prior of :class:`~dualgraph.nn.heads.SplitHead` is the oracle's split.
+
+Round 0 plays the oracle's own decisions; each DAgger round plays the current policy (sampled decisions)
+and labels the states it visits with the oracle (Ross et al., 2011), so the policy learns to recover from
+its own mistakes. The weights with the lowest regret on held-out states are kept.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from dualgraph.nn.encoder import GraphBatch
+from dualgraph.nn.heads import upper_pairs
+from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig, obs_to_batch
+
+
+@dataclass
+class ImitationConfig:
+    """Budget of the imitation stage (``episodes = 0`` skips it)."""
+
+    episodes: int = 0  # training episodes per round (expert round + each DAgger round)
+    rounds: int = 1  # DAgger rounds after the expert round
+    val_episodes: int = 100  # held-out episodes (expert-played) for model selection
+    epochs: int = 30  # fitting epochs per round
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    batch: int = 256
+    tau: float = 0.05  # temperature of the soft target, in objective units (0.05 = 1 s of makespan)
+    topology_coef: float = 0.1
+    jobs: int = 2  # worker processes for the oracle labels
+
+
+@dataclass
+class Labelled:
+    """Oracle-labelled states: ``obs`` (env observations) and ``q`` ``[S, M, N]`` (NaN off pending rows)."""
+
+    obs: list[dict[str, np.ndarray]]
+    q: list[np.ndarray]
+
+    def __add__(self, other: Labelled) -> Labelled:
+        return Labelled(self.obs + other.obs, self.q + other.q)
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+    def tensors(self, device: str | torch.device = "cpu") -> tuple[GraphBatch, torch.Tensor]:
+        obs = {k: np.stack([o[k] for o in self.obs]) for k in self.obs[0]}
+        return obs_to_batch(obs, device), torch.as_tensor(np.stack(self.q), device=device)
+
+
+def _collect(args: tuple) -> Labelled:
+    """Worker: play ``seeds`` (one episode each) with the oracle (``state is None``) or the policy."""
+    env_kwargs, seeds, state, torch_seed = args
+    torch.set_num_threads(1)
+    from dualgraph.baselines.oracle import assignment_values
+    from dualgraph.baselines.rules import DecisionRule
+    from dualgraph.env import UAVTaskAllocationEnv
+
+    env = UAVTaskAllocationEnv(**env_kwargs)
+    rule = DecisionRule("all", "aware")
+    pol = None
+    if state is not None:
+        pol = DualGraphPolicy(PolicyConfig(**state[0]))
+        pol.load_state_dict(state[1])
+        pol.eval()
+    gen = torch.Generator().manual_seed(int(torch_seed))
+    w = (env.omega1, env.omega2)
+    out = Labelled([], [])
+    for s in seeds:
+        obs, _ = env.reset(seed=int(s))
+        done = False
+        while not done:
+            best, q = assignment_values(env.scenario, env.timeline, rule, *w)
+            qq = np.full(obs["started_uav"].shape, np.nan, dtype=np.float32)  # [M_max, N_max]
+            qq[: q.shape[0], : q.shape[1]] = q
+            out.obs.append(obs)
+            out.q.append(qq)
+            if pol is None:
+                action = env.decision_to_action(rule.build(env.scenario, best))
+            else:
+                action = pol.act(obs, mode="sample", k=1, generator=gen)[0].to_env()[0]
+            obs, _, term, trunc, _ = env.step(action)
+            done = term or trunc
+    return out
+
+
+def collect(
+    env_kwargs: dict[str, Any], seeds: list[int], policy: DualGraphPolicy | None, jobs: int, torch_seed: int
+) -> Labelled:
+    """Oracle-labelled states of one episode per seed, played by the oracle or by ``policy``."""
+    kw = {k: v for k, v in env_kwargs.items() if k != "predictor_labels"}
+    state = None
+    if policy is not None:
+        state = (asdict(policy.config), {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()})
+    chunks = [seeds[i::jobs] for i in range(jobs) if seeds[i::jobs]]
+    args = [(kw, c, state, torch_seed + i) for i, c in enumerate(chunks)]
+    if jobs <= 1:
+        parts = [_collect(a) for a in args]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
+            parts = list(ex.map(_collect, args))
+    out = Labelled([], [])
+    for p in parts:
+        out = out + p
+    return out
+
+
+def regret(policy: DualGraphPolicy, g: GraphBatch, q: torch.Tensor) -> tuple[float, float]:
+    """``(share of pending rows where the greedy Y is an oracle-best UAV, mean regret in objective units)``
+    of the assignment head on labelled states."""
+    with torch.no_grad():
+        logits = policy.assign_head(policy.encode(g), g)
+    qf = torch.nan_to_num(q, nan=-1e9)
+    rows = g.pending & ~torch.isnan(q).all(-1)
+    chosen = torch.gather(qf, -1, logits.argmax(-1, keepdim=True)).squeeze(-1)
+    r = (qf.max(-1).values - chosen)[rows]
+    return float((r <= 1e-9).float().mean()), float(r.mean())
+
+
+def imitation_loss(policy: DualGraphPolicy, g: GraphBatch, q: torch.Tensor, cfg: ImitationConfig):
+    """Soft cross-entropy of the assignment head to ``softmax(Q / tau)`` on pending rows, plus
+    ``topology_coef`` times the Bernoulli loss of keeping every candidate link."""
+    enc = policy.encode(g)
+    logits = policy.assign_head(enc, g)
+    rows = g.pending & ~torch.isnan(q).all(-1)  # [B, M]
+    qs = torch.nan_to_num(q, nan=-1e9)
+    target = torch.softmax((qs - qs.max(-1, keepdim=True).values) / cfg.tau, -1)  # [B, M, N]
+    ce = -((target * torch.log_softmax(logits, -1)).sum(-1) * rows).sum() / rows.sum().clamp_min(1)
+    cand = g.cand_adj & g.uav_mask[:, :, None] & g.uav_mask[:, None, :]
+    pairs = upper_pairs(cand).float()
+    tl = policy.topology_head(enc, g)
+    keep = torch.nn.functional.binary_cross_entropy_with_logits(tl, torch.ones_like(tl), reduction="none")
+    return ce + cfg.topology_coef * (keep * pairs).sum() / pairs.sum().clamp_min(1), ce
+
+
+def fit(
+    policy: DualGraphPolicy,
+    data: Labelled,
+    val: Labelled,
+    cfg: ImitationConfig,
+    gen: torch.Generator,
+    epochs: int | None = None,
+    log=None,
+    step0: int = 0,
+) -> dict[str, float]:
+    """Fit encoder + Y / A heads on ``data``; keep the epoch with the lowest regret on ``val``."""
+    device = next(policy.parameters()).device
+    g, q = data.tensors(device)
+    gv, qv = val.tensors(device)
+    params = [p for n, p in policy.named_parameters() if not n.startswith(("predictor", "value_head"))]
+    opt = torch.optim.AdamW(params, lr=cfg.lr, eps=1e-5, weight_decay=cfg.weight_decay)
+    n = q.shape[0]
+    best: tuple[float, dict | None, dict] = (np.inf, None, {})
+    for epoch in range(epochs or cfg.epochs):
+        policy.train()
+        perm = torch.randperm(n, generator=gen)
+        tot = 0.0
+        for s in range(0, n, cfg.batch):
+            idx = perm[s : s + cfg.batch].to(device)
+            loss, ce = imitation_loss(policy, g.index(idx), q[idx], cfg)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, 1.0)
+            opt.step()
+            tot += ce.item() * len(idx)
+        policy.eval()
+        acc, reg = regret(policy, gv, qv)
+        if log is not None:
+            log("imitation/losses/cross_entropy", tot / n, step0 + epoch)
+            log("imitation/charts/val_best_share", acc, step0 + epoch)
+            log("imitation/charts/val_regret", reg, step0 + epoch)
+        if reg < best[0]:
+            stats = {"val_best_share": acc, "val_regret": reg, "epoch": epoch, "train_ce": tot / n}
+            best = (reg, {k: v.clone() for k, v in policy.state_dict().items()}, stats)
+    policy.load_state_dict(best[1])
+    return best[2]
+
+
+def imitate(
+    policy: DualGraphPolicy,
+    env_kwargs: dict[str, Any],
+    cfg: ImitationConfig,
+    rng: np.random.Generator,
+    gen: torch.Generator,
+    seed_limit: int,
+    log=None,
+    progress=None,
+) -> list[dict]:
+    """The whole stage: expert round, ``cfg.rounds`` DAgger rounds; returns one stats dict per round."""
+    n_seeds = cfg.val_episodes + cfg.episodes * (1 + cfg.rounds)
+    seeds = rng.choice(seed_limit, size=n_seeds, replace=False).tolist()
+    t0 = time.perf_counter()
+    val = collect(env_kwargs, seeds[: cfg.val_episodes], None, cfg.jobs, int(rng.integers(2**31)))
+    data = Labelled([], [])
+    history = []
+    for r in range(1 + cfg.rounds):
+        lo = cfg.val_episodes + r * cfg.episodes
+        played_by = None if r == 0 else policy
+        data = data + collect(env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo)
+        stats = fit(policy, data, val, cfg, gen, log=log, step0=r * cfg.epochs)
+        stats.update(round=r, states=len(data), val_states=len(val), wall_s=time.perf_counter() - t0)
+        history.append(stats)
+        if progress is not None:
+            progress(stats)
+    return history
