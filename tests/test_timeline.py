@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 from conftest import load_cases
@@ -7,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dualgraph import UAV, Decision, Link, Params, Scenario, Task, Timeline, generate_scenario, simulate
-from dualgraph.physics.timeline import flight_time, waypoint
+from dualgraph.physics.timeline import TimelineState, flight_time, waypoint
 from dualgraph.physics.timeline.reference import simulate_reference
 from dualgraph.physics.timeline.simulate import check_rates, parse_rates
 
@@ -275,3 +277,18 @@ def test_fork_is_independent():
         pass
     assert tl.outcome() == simulate(sc, dec, rates=rates)
     assert twin.done
+
+
+def test_fork_copies_every_list_of_the_state():
+    sc, dec, rates = random_case(11, max_tasks=6)
+    tl = Timeline(sc)
+    tl.apply(dec.assign, dec.split, rates)
+    tl.run(stop_at_epoch=True)
+    twin = tl.fork()
+    assert type(twin) is Timeline and twin._st is tl._st
+    for f in fields(TimelineState):
+        value = getattr(tl, f.name)
+        assert getattr(twin, f.name) == value
+        if isinstance(value, list):
+            assert getattr(twin, f.name) is not value, f.name
+    assert all(a is not b for a, b in zip(twin.blocks, tl.blocks, strict=True))

@@ -3,7 +3,7 @@ and a slow reference implementation for equivalence tests."""
 
 from __future__ import annotations
 
-from dualgraph.physics.timeline.engine import FLIGHT_MODELS, Timeline, flight_time, waypoint
+from dualgraph.physics.timeline.engine import FLIGHT_MODELS, Timeline, TimelineState, flight_time, waypoint
 from dualgraph.physics.timeline.outcome import Block, Outcome
 from dualgraph.physics.timeline.simulate import check_rates, parse_rates, rates_to_list, simulate
 
@@ -12,6 +12,7 @@ __all__ = [
     "Block",
     "Outcome",
     "Timeline",
+    "TimelineState",
     "check_rates",
     "flight_time",
     "parse_rates",

@@ -17,10 +17,12 @@ How the engine orders events (equivalent to a full event simulation, with fewer 
 
 from __future__ import annotations
 
+import copy
 import heapq
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, TypeVar
 
 from dualgraph.physics.scenario import TaskCol, UavCol
 from dualgraph.physics.timeline.outcome import Block, Outcome
@@ -32,6 +34,7 @@ FLIGHT_MODELS = ("constant", "trapezoid")
 # plain-int column indices for the event loop (TaskCol / UavCol members, as ints)
 _TX, _TY, _TRADIUS, _TDATA = (c.value for c in (TaskCol.X, TaskCol.Y, TaskCol.RADIUS, TaskCol.DATA))
 _UV_MAX, _UA_MAX = UavCol.V_MAX.value, UavCol.A_MAX.value
+_State = TypeVar("_State", bound="TimelineState")
 
 
 def flight_time(dist: float, v_max: float, a_max: float, model: str) -> float:
@@ -77,7 +80,55 @@ class _Static:
         self.weight = [t[T.WEIGHT] for t in ta]
 
 
-class Timeline:
+@dataclass(eq=False, repr=False)
+class TimelineState:
+    """The mutable state of a :class:`Timeline` run (everything that changes as it advances).
+
+    The scenario's constants (``_Static``) are shared between copies; the per-UAV and per-task lists below are
+    not. ``_arrivals`` is the heap of block arrivals ``(arrival, m, j, D, T_cmp)``, ``_finishes`` the known
+    finishes ``(F_m, m)`` not yet passed in epoch mode, ``_candidate`` the next sensing start
+    ``(S, r_m, m)`` (valid unless ``_dirty``).
+    """
+
+    now: float
+    epoch: int
+    pos: list[tuple[float, float]]
+    omega_sen: list[float]
+    omega_cmp: list[float]
+    start: list[float | None]
+    sensing_done: list[float | None]
+    finish: list[float | None]
+    fly: list[float]
+    wp: list[tuple[float, float] | None]
+    task_epoch: list[int]
+    blocks: list[list[Block]]
+    _n_blocks_left: list[int]
+    _finish_max: list[float]
+    _preds_left: list[int]
+    ready: list[float | None]
+    unstarted: list[int]
+    _arrivals: list[tuple[float, int, int, float, float]]
+    _finishes: list[tuple[float, int]]
+    assign: list[int]
+    split: list[Sequence[tuple[int, float]]]
+    rates: list[list[float]]
+    _candidate: tuple[float, float, int] | None
+    _dirty: bool
+    _applied: bool
+
+    def copy(self: _State) -> _State:
+        """An independent copy: every list of the state is copied (``blocks`` one level deeper); the items
+        (tuples, floats, blocks) and anything outside the state are shared."""
+        new = copy.copy(self)
+        for f in fields(TimelineState):
+            value = getattr(self, f.name)
+            if isinstance(value, list):
+                setattr(new, f.name, list(value))
+        new.blocks = [list(b) for b in self.blocks]
+        return new
+
+
+class Timeline(TimelineState):
     """Stateful discrete-event engine over one scenario (see the module docstring for the event order).
 
     Args:
@@ -90,7 +141,7 @@ class Timeline:
     sensing job is done), ``omega_sen`` / ``omega_cmp`` (``Omega_i^sen`` / ``Omega_j^cmp`` as known at
     ``now``), per task ``start``, ``sensing_done``, ``finish`` (``None`` until known), ``ready`` (ready time
     once every predecessor's finish is known), ``unstarted`` (task indices, increasing), ``assign``,
-    ``split``.
+    ``split``. All of it is a :class:`TimelineState`; :meth:`fork` copies it.
     """
 
     def __init__(self, scenario: Scenario, flight_model: str = "constant"):
@@ -103,31 +154,33 @@ class Timeline:
         n = len(st.uav)
         m = len(st.task)
         self.n_uavs, self.n_tasks = n, m
-        self.now = 0.0
-        self.epoch = 0
-        self.pos = [(u[UavCol.X], u[UavCol.Y]) for u in st.uav]
-        self.omega_sen = [0.0] * n
-        self.omega_cmp = [0.0] * n
-        self.start: list[float | None] = [None] * m
-        self.sensing_done: list[float | None] = [None] * m
-        self.finish: list[float | None] = [None] * m
-        self.fly: list[float] = [0.0] * m
-        self.wp: list[tuple[float, float] | None] = [None] * m
-        self.task_epoch = [0] * m
-        self.blocks: list[list[Block]] = [[] for _ in range(m)]
-        self._n_blocks_left = [0] * m
-        self._finish_max = [0.0] * m
-        self._preds_left = [len(p) for p in st.preds]
-        self.ready: list[float | None] = [None if p else 0.0 for p in st.preds]
-        self.unstarted: list[int] = list(range(m))
-        self._arrivals: list[tuple[float, int, int, float, float]] = []  # (arrival, m, j, D, T_cmp)
-        self._finishes: list[tuple[float, int]] = []  # known finishes not yet passed (epoch mode)
-        self.assign: list[int] = [0] * m
-        self.split: list[Sequence[tuple[int, float]]] = [()] * m
-        self.rates: list[list[float]] = []
-        self._candidate: tuple[float, float, int] | None = None
-        self._dirty = True
-        self._applied = False
+        super().__init__(
+            now=0.0,
+            epoch=0,
+            pos=[(u[UavCol.X], u[UavCol.Y]) for u in st.uav],
+            omega_sen=[0.0] * n,
+            omega_cmp=[0.0] * n,
+            start=[None] * m,
+            sensing_done=[None] * m,
+            finish=[None] * m,
+            fly=[0.0] * m,
+            wp=[None] * m,
+            task_epoch=[0] * m,
+            blocks=[[] for _ in range(m)],
+            _n_blocks_left=[0] * m,
+            _finish_max=[0.0] * m,
+            _preds_left=[len(p) for p in st.preds],
+            ready=[None if p else 0.0 for p in st.preds],
+            unstarted=list(range(m)),
+            _arrivals=[],
+            _finishes=[],
+            assign=[0] * m,
+            split=[()] * m,
+            rates=[],
+            _candidate=None,
+            _dirty=True,
+            _applied=False,
+        )
 
     # ------------------------------------------------------------------ inputs
     def apply(
@@ -306,16 +359,7 @@ class Timeline:
 
     def fork(self) -> Timeline:
         """An independent copy of the current state (for what-if rollouts: labels, look-ahead baselines)."""
-        new = object.__new__(Timeline)
-        new.__dict__.update(self.__dict__)
-        for name in (
-            "pos", "omega_sen", "omega_cmp", "start", "sensing_done", "finish", "fly", "wp", "task_epoch",
-            "_n_blocks_left", "_finish_max", "_preds_left", "ready", "unstarted", "_arrivals", "_finishes",
-            "assign", "split",
-        ):  # fmt: skip
-            setattr(new, name, list(getattr(self, name)))
-        new.blocks = [list(b) for b in self.blocks]
-        return new
+        return self.copy()
 
     def exclude(self, tasks: set[int]) -> None:
         """Leave unstarted ``tasks`` out of the rest of the run: they never start, so their successors never
