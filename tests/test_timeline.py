@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 
 import numpy as np
@@ -292,3 +293,17 @@ def test_fork_copies_every_list_of_the_state():
         if isinstance(value, list):
             assert getattr(twin, f.name) is not value, f.name
     assert all(a is not b for a, b in zip(twin.blocks, tl.blocks, strict=True))
+
+
+def test_externally_timed_sensing_reuses_the_compute_stage():
+    for seed in range(5):
+        sc, dec, rates = random_case(seed, max_tasks=6)
+        out = simulate(sc, dec, rates=rates)
+        tl = Timeline(sc)
+        for m in sorted(range(sc.n_tasks), key=lambda m: out.sensing_done[m]):
+            blocks = [(b.arrival, b.j, b.data, b.finish - b.start) for b in out.blocks[m]]
+            tl.sensed(m, out.sensing_done[m], blocks)
+        tl.compute_until(math.inf)
+        np.testing.assert_allclose(tl.finish, out.finish, rtol=1e-12)
+        assert [len(b) for b in tl.blocks] == [len(b) for b in out.blocks]
+        assert [r is not None for r in tl.ready] == [True] * sc.n_tasks

@@ -7,7 +7,6 @@ sensing times; each task's image frames are given to its computing UAVs by the s
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -17,6 +16,7 @@ import numpy as np
 
 from dualgraph.physics.control.dynamics import ControlConfig, Reference, Trajectory, control_step, integrate
 from dualgraph.physics.scenario import TaskCol, UavCol
+from dualgraph.physics.timeline.engine import Timeline
 from dualgraph.physics.timeline.outcome import Block
 
 if TYPE_CHECKING:
@@ -126,7 +126,8 @@ def execute(
 
     Compute stage: each block of the outcome keeps its transmit time (arrival minus ``C_m^sen``) and its
     compute time, so its arrival is shifted by the task's kinematic ``C_m^sen``; the FCFS queues and ``F_m``
-    (eq. eqTaskFinishTimeSystemEn) are then recomputed with the timeline's rules.
+    (eq. eqTaskFinishTimeSystemEn) are then recomputed by the timeline's own compute stage
+    (:meth:`~dualgraph.physics.timeline.Timeline.sensed`).
     The compute stage uses the continuous split ratios; the frame ranges (``round(L_m / frame_size)`` frames,
     :func:`assign_frames`) say which images each computing UAV processes.
 
@@ -150,35 +151,14 @@ def execute(
         for i in range(n)
     ]
     nan = math.nan
-    start, arrive, sen_done, finish = ([nan] * m_count for _ in range(4))
-    ready: list[float | None] = [None if scenario.preds[m] else 0.0 for m in range(m_count)]
-    preds_left = [len(scenario.preds[m]) for m in range(m_count)]
-    blocks: list[list[Block]] = [[] for _ in range(m_count)]
-    n_left = [len(outcome.blocks[m]) for m in range(m_count)]
-    arrivals: list[tuple[float, int, int, float, float]] = []  # (arrival, m, j, D, T_cmp)
-    omega_cmp = [0.0] * n
+    start, arrive, sen_done = ([nan] * m_count for _ in range(3))
+    compute = Timeline(scenario)  # its compute stage, fed the kinematic sensing times (Timeline.sensed)
+    ready = compute.ready
     ref = Reference(p, v_max, cfg.ref_accel * a_max)  # to the current waypoint, or hover where it waits
     current: list[int | None] = [None] * n  # task being flown to / sensed
     nxt = [0] * n
     t, k, relaxed, sensed = 0.0, 0, 0, 0
     ts, ps, vs, us = [], [], [], []
-
-    def task_done(m: int, f: float) -> None:
-        finish[m] = f
-        for s in scenario.succs[m]:
-            preds_left[s] -= 1
-            if preds_left[s] == 0:
-                ready[s] = max(finish[q] for q in scenario.preds[s])
-
-    def compute_until(t_now: float) -> None:  # FCFS compute of the blocks arrived by t_now, in arrival order
-        while arrivals and arrivals[0][0] <= t_now:
-            arr, m, j, d, t_cmp = heapq.heappop(arrivals)
-            b_st = max(arr, omega_cmp[j])
-            omega_cmp[j] = b_st + t_cmp
-            blocks[m].append(Block(j, d, arr, b_st, b_st + t_cmp))
-            n_left[m] -= 1
-            if n_left[m] == 0:
-                task_done(m, max(b.finish for b in blocks[m]))
 
     while sensed < m_count and t <= t_max:
         for i in range(n):  # sensing completions -> block arrivals
@@ -187,11 +167,9 @@ def execute(
                 current[i] = None
                 sensed += 1
                 shift = sen_done[m] - outcome.sensing_done[m]  # transmit and compute times are kept
-                for b in outcome.blocks[m]:
-                    heapq.heappush(arrivals, (b.arrival + shift, m, b.j, b.data, b.finish - b.start))
-                if not outcome.blocks[m]:
-                    task_done(m, sen_done[m])
-        compute_until(t)
+                blocks = [(b.arrival + shift, b.j, b.data, b.finish - b.start) for b in outcome.blocks[m]]
+                compute.sensed(m, sen_done[m], blocks)
+        compute.compute_until(t)
         for i in range(n):  # departures
             if current[i] is None and nxt[i] < len(plan[i]):
                 m = plan[i][nxt[i]]
@@ -219,7 +197,8 @@ def execute(
         k += 1
         t = k * cfg.dt
     ts.append(t), ps.append(p), vs.append(v), us.append(np.zeros_like(p))
-    compute_until(math.inf)
+    compute.compute_until(math.inf)
+    finish = [nan if f is None else f for f in compute.finish]
     traj = Trajectory(np.array(ts), np.stack(ps), np.stack(vs), np.stack(us), relaxed)
     completed = not any(math.isnan(f) for f in finish)
     n_frames = tuple(max(1, round(ta[m, TaskCol.DATA] / frame_size)) for m in range(m_count))
@@ -229,7 +208,7 @@ def execute(
         arrive=tuple(arrive),
         sensing_done=tuple(sen_done),
         finish=tuple(finish),
-        blocks=tuple(tuple(sorted(b)) for b in blocks),
+        blocks=tuple(tuple(sorted(b)) for b in compute.blocks),
         makespan=max(finish) if completed else math.inf,
         timeline_makespan=outcome.makespan,
         frames=tuple(assign_frames(n_frames[m], decision.split[m]) for m in range(m_count)),

@@ -20,7 +20,7 @@ from __future__ import annotations
 import copy
 import heapq
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, TypeVar
 
@@ -228,20 +228,13 @@ class Timeline(TimelineState):
         if not self._applied:
             raise RuntimeError("Timeline.run: call apply() with a decision first")
         st = self._st
-        uav, task, cmp_per_mbit, sense_time, succs = st.uav, st.task, st.cmp_per_mbit, st.sense_time, st.succs
+        uav, task, cmp_per_mbit, sense_time = st.uav, st.task, st.cmp_per_mbit, st.sense_time
         arrivals, finishes = self._arrivals, self._finishes
         unstarted, ready, assign, split = self.unstarted, self.ready, self.assign, self.split
-        omega_sen, omega_cmp, pos, rates = self.omega_sen, self.omega_cmp, self.pos, self.rates
-        blocks, n_left, fmax, preds_left = (
-            self.blocks,
-            self._n_blocks_left,
-            self._finish_max,
-            self._preds_left,
-        )
-        finish = self.finish
+        omega_sen, pos, rates = self.omega_sen, self.pos, self.rates
+        n_left, fmax, compute_next = self._n_blocks_left, self._finish_max, self._compute_next
         constant = self.flight_model == "constant"
         heappush, heappop, hypot, inf = heapq.heappush, heapq.heappop, math.hypot, math.inf
-        new = tuple.__new__
         cand = self._candidate
         dirty = self._dirty
         now = self.now
@@ -310,52 +303,84 @@ class Timeline(TimelineState):
                 dirty = True
                 if k == 0:  # nothing to compute (not produced by a validated split): done when sensed
                     fmax[m] = c_sen
-                    dirty = self._task_finished(m, c_sen, stop_at_epoch) or dirty
+                    self._task_finished(m, c_sen, stop_at_epoch)
             elif arrivals:
-                # ---- a block arrives at UAV j: FCFS start max(arrival, Omega_j^cmp)
-                arr, m, j, d, t_cmp = heappop(arrivals)
-                o = omega_cmp[j]
-                b_st = arr if arr > o else o
-                fin = b_st + t_cmp
-                omega_cmp[j] = fin
-                now = arr
-                blocks[m].append(new(Block, (j, d, arr, b_st, fin)))
-                if fin > fmax[m]:
-                    fmax[m] = fin
-                n_left[m] -= 1
-                if n_left[m] == 0:  # F_m = last block finish (eq. eqTaskFinishTimeSystemEn)
-                    f = fmax[m]
-                    finish[m] = f
-                    for s in succs[m]:
-                        preds_left[s] -= 1
-                        if preds_left[s] == 0:  # r_s = max_p F_p (eq. eqReadyTaskSetEn)
-                            r = max(fmax[p] for p in st.preds[s])
-                            ready[s] = r
-                            if not dirty and cand is not None:  # incremental candidate update
-                                o = omega_sen[assign[s]]
-                                key = (r if r > o else o, r, s)
-                                if key < cand:
-                                    cand = key
-                            else:
-                                dirty = True
-                    if stop_at_epoch and unstarted:
-                        heappush(finishes, (f, m))
+                # ---- a block arrives at UAV j: FCFS compute; its task may finish and release successors
+                now = arrivals[0][0]
+                released = compute_next(stop_at_epoch)
+                if released:
+                    for r_s, s in released:
+                        if not dirty and cand is not None:  # incremental candidate update
+                            o = omega_sen[assign[s]]
+                            key = (r_s if r_s > o else o, r_s, s)
+                            if key < cand:
+                                cand = key
+                        else:
+                            dirty = True
             else:
                 self.now = max(now, max(fmax, default=0.0))
                 self._candidate, self._dirty = cand, dirty
                 return True
             self.now = now
 
-    def _task_finished(self, m: int, f: float, stop_at_epoch: bool) -> bool:
-        """Record ``F_m`` and release successors (slow path for zero-block tasks). Returns "recompute"."""
+    # ------------------------------------------------------------------ the compute stage
+    def sensed(
+        self, m: int, sensing_done: float, arrivals: Iterable[tuple[float, int, float, float]]
+    ) -> None:
+        """Hook for sensing timed outside the engine (the kinematic executor): task m's sensing ended at
+        ``sensing_done`` and its blocks ``(arrival, j, D, T_cmp)`` reach their computing UAVs at the given
+        times. :meth:`compute_until` then computes them with the engine's own FCFS and successor rules; a task
+        without blocks is done when sensed."""
+        self.sensing_done[m] = sensing_done
+        k = 0
+        for arr, j, d, t_cmp in arrivals:
+            heapq.heappush(self._arrivals, (arr, m, j, d, t_cmp))
+            k += 1
+        self._n_blocks_left[m] = k
+        if k == 0:
+            self._finish_max[m] = sensing_done
+            self._task_finished(m, sensing_done, False)
+
+    def compute_until(self, t: float) -> None:
+        """Compute every queued block that arrives by ``t``, in arrival order (see :meth:`sensed`)."""
+        arrivals = self._arrivals
+        while arrivals and arrivals[0][0] <= t:
+            self._compute_next(False)
+
+    def _compute_next(self, stop_at_epoch: bool) -> list[tuple[float, int]] | None:
+        """Pop the next block arrival and compute it at its UAV j from ``max(arrival, Omega_j^cmp)`` (FCFS:
+        the queue of UAV j is the arrival order). If it was its task's last block, the task finishes
+        (:meth:`_task_finished`); returns the successors that became ready then, else ``None``."""
+        arr, m, j, d, t_cmp = heapq.heappop(self._arrivals)
+        o = self.omega_cmp[j]
+        b_st = arr if arr > o else o
+        fin = b_st + t_cmp
+        self.omega_cmp[j] = fin
+        self.blocks[m].append(tuple.__new__(Block, (j, d, arr, b_st, fin)))
+        fmax = self._finish_max
+        if fin > fmax[m]:
+            fmax[m] = fin
+        self._n_blocks_left[m] -= 1
+        if self._n_blocks_left[m]:
+            return None
+        return self._task_finished(m, fmax[m], stop_at_epoch)  # F_m = last block finish
+
+    def _task_finished(self, m: int, f: float, stop_at_epoch: bool) -> list[tuple[float, int]]:
+        """Record ``F_m`` (eq. eqTaskFinishTimeSystemEn) and release successors: ``r_s = max_p F_p`` once
+        every predecessor has finished (eq. eqReadyTaskSetEn). Returns ``(r_s, s)`` for the successors that
+        became ready."""
         self.finish[m] = f
+        released = []
+        preds_left, fmax, preds = self._preds_left, self._finish_max, self._st.preds
         for s in self._st.succs[m]:
-            self._preds_left[s] -= 1
-            if self._preds_left[s] == 0:
-                self.ready[s] = max(self._finish_max[p] for p in self._st.preds[s])
+            preds_left[s] -= 1
+            if preds_left[s] == 0:
+                r = max(fmax[p] for p in preds[s])
+                self.ready[s] = r
+                released.append((r, s))
         if stop_at_epoch and self.unstarted:
             heapq.heappush(self._finishes, (f, m))
-        return True
+        return released
 
     def fork(self) -> Timeline:
         """An independent copy of the current state (for what-if rollouts: labels, look-ahead baselines)."""
