@@ -1,4 +1,5 @@
 # Main config of scripts/train.py. Groups: env, model, algo, train, recipe; experiment/* hold only changes.
+# baseline/* (one per dualgraph.baselines name, not in the defaults) is added with +baseline=NAME.
 # recipe=default (the improved recipe) changes some model / algo / train settings of the groups; recipe=paper
 # keeps the groups' settings, which are the paper's recipe.
 defaults:

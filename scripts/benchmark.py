@@ -50,7 +50,7 @@ def load_policy(vcfg: DictConfig, seed: int, models_dir: Path):
     """Train or load the variant's policy from the model store; returns ``(policy, info)``."""
     from dualgraph.experiments import model_key, train_or_load
 
-    env = plain(vcfg.env)
+    env = instantiate(vcfg.env, _convert_="all").to_kwargs()
     spec = {
         "train": {k: v for k, v in plain(vcfg.train).items() if k not in ("_target_", "out_dir")},
         "model": {k: v for k, v in plain(vcfg.model).items() if k != "_target_"},

@@ -78,7 +78,8 @@ def main(cfg: DictConfig) -> None:
     plain = OmegaConf.to_container(cfg, resolve=True)
     writer = SummaryWriter(out_dir)
     writer.add_text("hyperparameters", hparam_table(plain))
-    train_cfg = instantiate(cfg.train, seed=cfg.seed, out_dir=out_dir, env=plain["env"])
+    env = instantiate(cfg.env, _convert_="all").to_kwargs()
+    train_cfg = instantiate(cfg.train, seed=cfg.seed, out_dir=out_dir, env=env)
     train_cfg.final_split, train_cfg.final_topology = cfg.split, cfg.topology
     train_cfg.device = cfg.get("device", "cpu")
     print(f"recipe {cfg.get('recipe_name', 'paper')}; run directory {out_dir}", flush=True)

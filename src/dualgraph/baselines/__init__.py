@@ -76,7 +76,8 @@ __all__ = [
 
 
 def make_method(name: str, **kwargs: Any) -> Method:
-    """Build a baseline by name (:data:`METHOD_NAMES`); ``kwargs`` go to its constructor."""
+    """Build a baseline by name (:data:`METHOD_NAMES`); ``kwargs`` go to its constructor. The Hydra
+    ``_target_`` of ``configs/baseline/<name>.yaml``."""
     classes = {
         "greedy": Greedy,
         "nearest": Nearest,

@@ -1,0 +1,5 @@
+# HEFT-style list scheduling on every candidate link.
+# Built by name with dualgraph.baselines.make_method (METHOD_NAMES); further keys go to the class's
+# constructor (e.g. rates: estimate). Select it with +baseline=heft_all.
+_target_: dualgraph.baselines.make_method
+name: heft_all
