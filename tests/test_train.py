@@ -73,6 +73,14 @@ def test_same_seed_same_first_losses(tmp_path):
     assert c.pretrain() != la
 
 
+def test_stage_two_drops_the_predictor_loss_without_changing_the_config(tmp_path):
+    tr = _trainer(tmp_path)
+    tr.pretrain()
+    hist = tr.rl("assign_rl", 1, "all", "mean", pred_coef=0.0)
+    assert hist[0]["pred"] == 0.0 and tr.ppo.cfg.pred_coef == PPOConfig().pred_coef > 0
+    assert tr.rl("joint_rl", 1, "learn", "learn")[0]["pred"] > 0.0
+
+
 def test_checkpoint_round_trip_and_resume(tmp_path):
     tr = _trainer(tmp_path)
     pol = tr.run()

@@ -193,10 +193,13 @@ class PPO:
             decisions_per_s=cfg.n_steps * cfg.n_envs / max(elapsed, 1e-9),
         )
 
-    def update(self, ro: Rollout, progress: float = 0.0) -> dict[str, float]:
+    def update(self, ro: Rollout, progress: float = 0.0, pred_coef: float | None = None) -> dict[str, float]:
         """Clipped-surrogate PPO epochs over minibatches (eq. eqPpoRatio, eqPpoClipObjective, eqPolicyLoss,
-        eqValueLoss, eqTotalLoss). Returns the mean losses of the last epoch and diagnostics."""
+        eqValueLoss, eqTotalLoss). Returns the mean losses of the last epoch and diagnostics.
+
+        ``pred_coef`` overrides ``config.pred_coef`` (``c_p``) for this update (stage 2 passes 0)."""
         cfg, pol = self.cfg, self.policy
+        c_p = cfg.pred_coef if pred_coef is None else pred_coef
         pol.train()
         if cfg.anneal_lr:
             for grp in self.optimizer.param_groups:
@@ -236,12 +239,12 @@ class PPO:
                 ent_loss = ent.mean()
                 loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * ent_loss
                 pred = torch.zeros(())
-                if cfg.pred_coef > 0:
+                if c_p > 0:
                     t_hat, f_hat = pol.predict(g, enc, act)
                     pred = prediction_loss(
                         t_hat, f_hat, ro.label_total[idx], ro.label_finish[idx], g.pending.float()
                     )
-                    loss = loss + cfg.pred_coef * pred
+                    loss = loss + c_p * pred
                 if not torch.isfinite(loss):  # NaN guard: skip and count the step
                     self.nan_steps += 1
                     continue
@@ -268,14 +271,20 @@ class PPO:
         return stats
 
     def train(
-        self, updates: int, log: Callable[[str, float, int], None] | None = None, step0: int = 0, bar=None
+        self,
+        updates: int,
+        log: Callable[[str, float, int], None] | None = None,
+        step0: int = 0,
+        bar=None,
+        pred_coef: float | None = None,
     ) -> list[dict]:
-        """``updates`` rounds of collect + update; logs ``charts/*`` and ``losses/*`` through ``log``."""
+        """``updates`` rounds of collect + update; logs ``charts/*`` and ``losses/*`` through ``log``.
+        ``pred_coef`` goes to :meth:`update`."""
         history = []
         step = step0
         for u in range(updates):
             ro = self.collect()
-            stats = self.update(ro, progress=u / max(updates, 1))
+            stats = self.update(ro, progress=u / max(updates, 1), pred_coef=pred_coef)
             step += ro.log_prob.shape[0]
             if log is not None:
                 for k, v in stats.items():

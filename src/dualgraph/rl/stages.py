@@ -254,9 +254,11 @@ class Trainer:
         )
         return float(np.mean([r.reward for r in recs]))
 
-    def rl(self, stage: str, updates: int, topology: str, split: str) -> list[dict]:
+    def rl(
+        self, stage: str, updates: int, topology: str, split: str, pred_coef: float | None = None
+    ) -> list[dict]:
         """Stages 2 and 3: PPO updates with the given head modes, checkpointing every few updates (a resumed
-        stage continues with the updates it has left)."""
+        stage continues with the updates it has left). ``pred_coef`` overrides the PPO config's ``c_p``."""
         self._set_modes(topology, split)
         bar = self._bar(updates, f"stage {'2: assignment' if stage == 'assign_rl' else '3: joint'} RL")
         bar.update(self.updates_done.get(stage, 0))
@@ -270,7 +272,9 @@ class Trainer:
             best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
         while left > 0:
             chunk = min(left, self.tc.checkpoint_every)
-            hist += self.ppo.train(chunk, log=self._log_prefixed(stage), step0=self.step, bar=bar)
+            hist += self.ppo.train(
+                chunk, log=self._log_prefixed(stage), step0=self.step, bar=bar, pred_coef=pred_coef
+            )
             self.step = hist[-1]["step"]
             left -= chunk
             self.updates_done[stage] = updates - left
@@ -288,7 +292,6 @@ class Trainer:
 
     def run(self) -> DualGraphPolicy:
         tc = self.tc
-        pred_coef = self.ppo.cfg.pred_coef
         for stage in STAGES:
             if stage in self.done_stages:
                 continue
@@ -299,9 +302,8 @@ class Trainer:
             elif stage == "pretrain":
                 self.history[stage] = self.pretrain()
             elif stage == "assign_rl":
-                self.ppo.cfg.pred_coef = 0.0  # stage 2 trains Y (and V) only
-                self.history[stage] = self.rl(stage, tc.assign_updates, "all", tc.assign_split)
-                self.ppo.cfg.pred_coef = pred_coef
+                # stage 2 trains Y (and V) only: no predictor loss
+                self.history[stage] = self.rl(stage, tc.assign_updates, "all", tc.assign_split, pred_coef=0.0)
             else:
                 self.history[stage] = self.rl(stage, tc.joint_updates, tc.final_topology, tc.final_split)
             self.done_stages.append(stage)
