@@ -1,4 +1,5 @@
 env:
+  _target_: dualgraph.env.EnvConfig
   n_uavs: 5
   n_tasks:
   - 1
@@ -47,16 +48,16 @@ algo:
   group_size: 4
 train:
   _target_: dualgraph.rl.stages.TrainConfig
-  imitation_episodes: 1500
-  imitation_rounds: 2
-  imitation_val_episodes: 100
+  imitation_episodes: 2000
+  imitation_rounds: 3
+  imitation_val_episodes: 150
   imitation_epochs: 30
   imitation_jobs: 2
   pretrain_rollouts: 8
   pretrain_epochs: 20
   pretrain_lr: 0.001
   assign_updates: 0
-  joint_updates: 60
+  joint_updates: 0
   checkpoint_every: 25
   validate_seeds: 4
   assign_split: learn

@@ -9,6 +9,6 @@ pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3
 assign_updates: 0
-joint_updates: 150
+joint_updates: 0              # no RL after imitation: in both runs where PPO weights were kept they were worse
 checkpoint_every: 25
 validate_seeds: 4
