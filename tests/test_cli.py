@@ -159,3 +159,29 @@ def test_solve_replan_runs_the_episode_like_the_harness(capsys, tmp_path):
     once = json.loads(out1)
     assert once["decision"] == line["decision"]  # the first epoch is the t = 0 decision
     assert "reconfigurations" not in once["outcome"]
+
+
+def test_solve_device_cuda_without_gpu_is_a_clean_error(capsys, tmp_path):
+    from pathlib import Path
+
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("the error exists only without a GPU")
+    ckpt = str(Path(__file__).resolve().parents[1] / "checkpoints" / "default.pt")
+    path = tmp_path / "s.json"
+    assert run_cli(["scenario", "--tasks", "2", "--seed", "1", "-o", str(path)], capsys)[0] == 0
+    code, _, err = run_cli(
+        [
+            "solve",
+            str(path),
+            "--method",
+            "policy",
+            "--checkpoint",
+            ckpt,
+            "--device",
+            "cuda",
+        ],
+        capsys,
+    )
+    assert code == 2 and err.startswith("error: --device:") and err.count("\n") == 1

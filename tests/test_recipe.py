@@ -46,20 +46,17 @@ def test_masked_rows_get_no_gradient():
     act, _ = pol.act(g, mode="sample", k=1, generator=torch.Generator().manual_seed(0))
     rows = torch.zeros_like(g.pending)
     rows[0, 2] = True
-    logits = pol.assign_head(pol.encode(g), g)
-    logits.retain_grad()
     lp, _ = pol.log_prob_entropy(g, pol.encode(g), act, rows)
-    # through a fresh forward: the gradient of lp w.r.t. the Y logits is zero off the acting row
-    enc = pol.encode(g)
-    ly = pol.assign_head(enc, g).detach().requires_grad_(True)
+    assert torch.isfinite(lp).all()
+    # the gradient of the Y term w.r.t. the Y logits is zero off the acting row
     from dualgraph.nn.heads import categorical_logp_entropy
 
+    ly = pol.assign_head(pol.encode(g), g).detach().requires_grad_(True)
     lpy, _ = categorical_logp_entropy(ly, act.assign, (rows & g.pending).float())
     lpy.sum().backward()
     grad = ly.grad[0].abs().sum(-1)
     assert grad[2] > 0
     assert torch.all(grad[torch.arange(6) != 2] == 0)
-    assert torch.isfinite(lp).all()
     # the rows mask changes the joint log-prob: all-pending rows give another value
     lp_all, _ = pol.log_prob_entropy(g, pol.encode(g), act)
     assert not torch.allclose(lp, lp_all)
@@ -85,14 +82,14 @@ def test_collect_groups_shares_scenarios():
     pol = DualGraphPolicy(features="heft", split_prior="aware")
     envs = make_plain_envs(4, {"n_uavs": 5, "n_tasks": [2, 4]})
     out = collect_groups(pol, envs, 2, [11, 12], torch.Generator().manual_seed(0))
-    eps = out["episodes"]
-    assert len(eps) == 4
-    assert eps[0]["n_tasks"] == eps[1]["n_tasks"] and eps[2]["n_tasks"] == eps[3]["n_tasks"]
+    assert len(out["episodes"]) == 4
+    assert envs[0].scenario == envs[1].scenario and envs[2].scenario == envs[3].scenario
+    assert envs[0].scenario != envs[2].scenario
     n = out["log_prob"].shape[0]
     assert out["rows"].shape[0] == n == out["advantages"].shape[0]
-    # advantages of the two episodes of a group are opposite (mean zero within the group)
-    r = np.array([e["reward"] for e in eps])
-    np.testing.assert_allclose(group_advantages(r, np.array([0, 0, 1, 1])).reshape(2, 2).sum(1), 0, atol=1e-9)
+    # groups of two: each group's episodes get R - mean R = +d and -d, so the advantages are symmetric
+    adv = {round(float(a), 9) for a in out["advantages"]}
+    assert adv == {-a for a in adv}
     envs.close()
 
 

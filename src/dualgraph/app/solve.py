@@ -20,6 +20,12 @@ def _cmd_solve(args: argparse.Namespace) -> None:
         if not os.path.exists(args.checkpoint):
             raise ValidationError("--checkpoint", f"{args.checkpoint}: no such file")
         from dualgraph.nn.method import PolicyMethod  # torch is imported only here
+        from dualgraph.nn.policy import resolve_device
+
+        try:
+            resolve_device(args.device)
+        except ValueError as e:
+            raise ValidationError("--device", str(e).removeprefix("device: ")) from None
 
         method: str | Method = PolicyMethod.from_checkpoint(
             args.checkpoint,

@@ -80,18 +80,26 @@ class _RateCache:
         return out
 
 
+def _play(job: _OracleJob, k: int, cache: _RateCache, est: dict | None = None):
+    """The outcome of the k-th assignment under the job's rule, simulated to the end from its state."""
+    assign = job.assign(k)
+    tl = fork_timeline(job.base)
+    tl.apply(
+        assign,
+        [job.rows[m][i] for m, i in enumerate(assign)],
+        est if est is not None else cache.rates(assign),
+    )
+    tl.run()
+    return tl.outcome()
+
+
 def _oracle_chunk(job: _OracleJob, start: int, stop: int) -> tuple[float, float, int]:
     """Best ``(-objective, makespan, k)`` over assignments ``k`` in ``[start, stop)``."""
     est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
     cache = _RateCache(job)
     best = (math.inf, math.inf, -1)
     for k in range(start, stop):
-        assign = job.assign(k)
-        split = [job.rows[m][i] for m, i in enumerate(assign)]
-        tl = fork_timeline(job.base)
-        tl.apply(assign, split, est if est is not None else cache.rates(assign))
-        tl.run()
-        out = tl.outcome()
+        out = _play(job, k, cache, est)
         key = (-objective(out, job.w_success, job.w_time), out.makespan, k)
         if key < best:
             best = key
@@ -183,11 +191,7 @@ def assignment_values(
     obj = np.empty(n**p)
     span = np.empty(n**p)
     for k in range(n**p):
-        assign = job.assign(k)
-        tl = fork_timeline(base)
-        tl.apply(assign, [job.rows[m][i] for m, i in enumerate(assign)], cache.rates(assign))
-        tl.run()
-        out = tl.outcome()
+        out = _play(job, k, cache)
         obj[k], span[k] = objective(out, w_success, w_time), out.makespan
     order = np.lexsort((np.arange(n**p), span, -obj))  # the oracle's key: objective, makespan, index
     q = np.full((scenario.n_tasks, n), np.nan)

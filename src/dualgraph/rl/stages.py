@@ -187,8 +187,7 @@ class Trainer:
             bar.set_postfix(states=stats["states"], val_regret=f"{stats['val_regret']:.4f}")
 
         self._set_modes(tc.final_topology, tc.final_split)  # DAgger rounds play the final heads
-        env = {k: v for k, v in tc.env.items() if k != "predictor_labels"}
-        hist = imitate(self.policy, env, cfg, self.np_rng, self.gen, TRAIN_SEED_LIMIT, self.log, progress)
+        hist = imitate(self.policy, tc.env, cfg, self.np_rng, self.gen, TRAIN_SEED_LIMIT, self.log, progress)
         bar.close()
         return hist
 
