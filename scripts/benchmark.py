@@ -37,10 +37,40 @@ def plain(node) -> dict:
     return OmegaConf.to_container(node, resolve=True)
 
 
-def variant_config(cfg: DictConfig, overrides: dict) -> DictConfig:
-    """The job config with the variant's overrides and, under a recipe's own budget (``train=paper`` for
-    the paper recipe that the sweeps use, ``train=default``), ``bench.train``."""
-    vcfg = OmegaConf.merge(cfg, overrides)
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def recipe_changes(name: str, budget: str) -> DictConfig:
+    """A variant's recipe: ``configs/recipe/<name>.yaml``'s model / algo changes and its train settings over
+    the budget ``configs/train/<budget>.yaml`` -- the same merge as ``scripts/train.py recipe=<name>
+    train=<budget>`` composes."""
+    path, budget_path = CONFIGS / "recipe" / f"{name}.yaml", CONFIGS / "train" / f"{budget}.yaml"
+    for p in (path, budget_path):
+        if not p.is_file():
+            raise SystemExit(
+                f"variants: recipe {name!r} with budget {budget!r} needs {p.relative_to(CONFIGS.parent)}"
+            )
+    r = OmegaConf.load(path)
+    if "defaults" in r:
+        raise SystemExit(f"variants: recipe {name!r} has a defaults list; use it as the experiment's recipe")
+    train = OmegaConf.merge(OmegaConf.load(budget_path), r.get("train", {}))
+    return OmegaConf.create(
+        {"model": r.get("model", {}), "algo": r.get("algo", {}), "train": train, "recipe_name": name}
+    )
+
+
+def variant_config(cfg: DictConfig, variant) -> DictConfig:
+    """The job config of ``variant``: with its recipe (if other than the experiment's; its budget from
+    ``bench.recipe_train``) or, under the experiment's recipe and its own budget (``train=paper`` for the
+    paper recipe that the sweeps use, ``train=default``), ``bench.train``; then the variant's overrides."""
+    if variant.recipe is not None and variant.recipe != cfg.get("recipe_name"):
+        budgets = plain(cfg.bench.get("recipe_train", {}))
+        rc = recipe_changes(variant.recipe, budgets.get(variant.recipe, "default"))
+        vcfg = OmegaConf.create(OmegaConf.to_container(cfg))  # not in struct mode: a recipe may add keys
+        vcfg = OmegaConf.merge(vcfg, {"model": rc.model, "algo": rc.algo, "recipe_name": rc.recipe_name})
+        vcfg.train = rc.train
+        return OmegaConf.merge(vcfg, dict(variant.overrides))
+    vcfg = OmegaConf.merge(cfg, dict(variant.overrides))
     if HydraConfig.get().runtime.choices.get("train") in ("default", "paper"):
         vcfg.train = OmegaConf.merge(vcfg.train, cfg.bench.train)
     return vcfg
@@ -86,7 +116,7 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
     from dualgraph.experiments import prediction_rows
 
     b = cfg.bench
-    vcfg = variant_config(cfg, dict(variant.overrides))
+    vcfg = variant_config(cfg, variant)
     reconfigure = cfg.env.reconfigure if b.reconfigure is None else b.reconfigure
     if variant.reconfigure is not None:
         reconfigure = variant.reconfigure
@@ -199,7 +229,7 @@ def main(cfg: DictConfig) -> None:
         wall_seconds=time.perf_counter() - t0,
         **info,
         config=plain(cfg),
-        variant_config=plain(variant_config(cfg, dict(variant.overrides))),
+        variant_config=plain(variant_config(cfg, variant)),
         overrides=list(hc.overrides.task),
         choices=dict(hc.runtime.choices),
         argv=sys.argv,

@@ -65,3 +65,23 @@ def test_baseline_config_instantiates_the_named_method(name):
 
 def test_every_baseline_name_has_a_config():
     assert options("baseline") == sorted(METHOD_NAMES)
+
+
+def test_a_sweep_variant_with_the_default_recipe_trains_what_train_py_composes():
+    """``variants.<name>.recipe: default`` in a sweep (which composes the paper recipe) gives the same model,
+    algo and train settings as ``scripts/train.py`` with its defaults (recipe=default, train=default)."""
+    import importlib.util
+
+    from dualgraph.experiments import Variant
+
+    spec = importlib.util.spec_from_file_location("benchmark", CONFIGS.parent / "scripts" / "benchmark.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    ref, exp = composed(), composed("experiment=completion")
+    assert exp.recipe_name == "paper"
+    variant = Variant.from_dict("default", OmegaConf.to_container(exp.variants.default))
+    got = bench.variant_config(exp, variant)
+    for key in ("model", "algo", "train"):
+        want = OmegaConf.to_container(ref[key], resolve=True)
+        assert OmegaConf.to_container(got[key], resolve=True) == want
+    assert got.recipe_name == "default"

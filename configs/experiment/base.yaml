@@ -27,6 +27,10 @@ bench:
     assign_updates: 150
     joint_updates: 350
     checkpoint_every: 25
+  # Budget (configs/train/<name>.yaml) of the variants with their own recipe (Variant.recipe, e.g.
+  # `recipe: default` for the default recipe's "Proposed"); bench.train above does not apply to them.
+  recipe_train:
+    default: default
   n_eval_seeds: 20     # test seeds per cell (dualgraph.evaluation.eval_seeds: disjoint from training seeds)
   grids:               # each grid is one evaluate() call over the product of its lists
     - {n_uavs: [5], n_tasks: [2, 4, 6], complexity: [0.25, 0.75]}
@@ -38,7 +42,8 @@ bench:
 
 # Each experiment defines `variants: {name: {...}}` with the fields of dualgraph.experiments.Variant: label,
 # learned (train or load a policy), overrides (nested config changes of that policy: they enter its model
-# key), methods (baseline names), reconfigure, max_tasks, seeds (the training seeds it runs for; null: all),
+# key), recipe (null: this experiment's, the paper's; default: the default recipe at bench.recipe_train's
+# budget), methods (baseline names), reconfigure, max_tasks, seeds (the training seeds it runs for; null: all),
 # tags (figure panels).
 variants: {}
 

@@ -15,16 +15,20 @@ bench:
     - {n_uavs: [5], n_tasks: [6], complexity: [0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95]}
 
 variants:
-  # the oracle (N^M assignments per decision, ~4 s per M = 6 episode) runs as 3 jobs on thirds of the test seeds
-  # "Oracle" of the committed results is the Greedy-rule oracle (oracle_greedy); the reference oracle of
-  # dualgraph.baselines.make_method("oracle") (all links, aware split) is a separate row
-  oracle: {label: Oracle, methods: [oracle_greedy], max_tasks: 6, seeds: [0, 1, 2], shard: true}
+  # the oracles (N^M assignments per decision, ~4 s per M = 6 episode) run as 3 jobs on thirds of the test seeds.
+  # "Oracle" is the reference: make_method("oracle"), every assignment under all candidate links and the aware
+  # split; "Oracle (Greedy rule)" (oracle_greedy: scored links, mean split) is the earlier reference.
+  strong_oracle: {label: Oracle, methods: [oracle], max_tasks: 6, seeds: [0, 1, 2], shard: true}
+  oracle: {label: Oracle (Greedy rule), methods: [oracle_greedy], max_tasks: 6, seeds: [0, 1, 2], shard: true}
   heft: {label: HEFT, methods: [heft], seeds: [0]}
   greedy: {label: Greedy, methods: [greedy], seeds: [0]}
   nearest: {label: Nearest, methods: [nearest], seeds: [0]}
   resource: {label: Resource priority, methods: [resource], seeds: [0]}
   random: {label: Random, methods: [random], seeds: [0]}
-  proposed: {label: Proposed, learned: true}
+  # the learned policy of the default recipe (scripts/train.py's default) and of the paper's recipe; the ablations
+  # below are the paper recipe's
+  default: {label: Proposed, learned: true, recipe: default}
+  proposed: {label: Proposed (paper recipe), learned: true}
   no_reconf: {label: No reconfiguration, learned: true, reconfigure: false}
   no_split: {label: No Split, learned: true, overrides: {split: none}}
   mean_split: {label: Mean Split, learned: true, overrides: {split: mean}}
@@ -34,5 +38,5 @@ variants:
 hydra:
   sweeper:
     params:
-      variant: oracle,heft,greedy,nearest,resource,random,proposed,no_reconf,no_split,mean_split,gnn,mlp
+      variant: default,strong_oracle,oracle,heft,greedy,nearest,resource,random,proposed,no_reconf,no_split,mean_split,gnn,mlp
       seed: 0,1,2

@@ -20,10 +20,11 @@ variants:
   nearest: {label: Nearest, methods: [nearest], seeds: [0]}
   resource: {label: Resource priority, methods: [resource], seeds: [0]}
   random: {label: Random, methods: [random], seeds: [0]}
-  proposed: {label: Proposed, learned: true}
+  default: {label: Proposed, learned: true, recipe: default}
+  proposed: {label: Proposed (paper recipe), learned: true}
 
 hydra:
   sweeper:
     params:
-      variant: heft,greedy,nearest,resource,random,proposed
+      variant: default,heft,greedy,nearest,resource,random,proposed
       seed: 0,1,2

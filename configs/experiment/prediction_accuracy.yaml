@@ -14,7 +14,7 @@ bench:
     - {n_uavs: [5], n_tasks: [6], complexity: [0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95]}
 
 variants:
-  proposed: {label: Proposed, learned: true}
+  proposed: {label: Proposed (paper recipe), learned: true}
   gnn: {label: GNN, learned: true, overrides: {model: {encoder: gnn}}}
   mlp: {label: MLP, learned: true, overrides: {model: {encoder: mlp}}}
 

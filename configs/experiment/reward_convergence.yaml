@@ -11,7 +11,7 @@ bench:
   n_eval_seeds: 10
 
 variants:
-  proposed: {label: Proposed, learned: true, tags: [rounds, baselines]}
+  proposed: {label: Proposed (paper recipe), learned: true, tags: [rounds, baselines]}
   r1: {label: "R = 1", learned: true, overrides: {model: {rounds: 1}}, tags: [rounds]}
   r2: {label: "R = 2", learned: true, overrides: {model: {rounds: 2}}, tags: [rounds]}
   r3: {label: "R = 3", learned: true, overrides: {model: {rounds: 3}}, tags: [rounds]}

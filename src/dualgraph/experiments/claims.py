@@ -7,15 +7,17 @@ Reads what ``scripts/aggregate.py`` merged (``results/<experiment>/episodes.csv`
 seeds for the final training reward, and over scenarios for the paired differences (a learned method's
 episodes of one scenario are first averaged over its training seeds).
 
-- (a) per cell of ``completion`` (M = 1..6 at C = 0.5, C = 0.05..0.95 at M = 6): Proposed's rank among all
-  methods but the oracle on makespan (lower is better) and completed tasks (higher is better; ties share the
-  best rank), and the paired difference to the best other method overall.
+- (a) per cell of ``completion`` (M = 1..6 at C = 0.5, C = 0.05..0.95 at M = 6), for each recipe's policy
+  (``Proposed``, ``Proposed (paper recipe)``): its rank among all methods but the oracles and the other
+  recipe on makespan (lower is better) and completed tasks (higher is better; ties share the best rank), and
+  the paired difference to every other method overall.
 - (b) final training reward (mean of the last ``--last`` logged updates of joint RL) per variant of
   ``reward_convergence``, with every seed's value, and the test makespan of the same policies.
 - (c) makespan, completed tasks and predictor accuracy per R (``rounds``).
 - (d) predictor accuracy (1 - mean relative error over all decision epochs) per encoder and complexity
   (``prediction_accuracy``).
-- beyond: paired makespan gap to the oracle at M = 6, size generalisation and decision time.
+- beyond: paired makespan gap to the oracle (all links, aware split) at M = 6 and over M <= 6, size
+  generalisation and decision time.
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ from typing import Any
 from dualgraph.evaluation.stats import ci, paired
 from dualgraph.experiments.merging import read_rows
 
-PROPOSED = "Proposed"
+PROPOSED = "Proposed"  # the default recipe's policy
+PAPER = "Proposed (paper recipe)"  # the paper recipe's policy (and the only one of the ablation sweeps)
+RECIPES = (PROPOSED, PAPER)
 
 
 def fmt(mean: float, half: float, digits: int = 3) -> str:
@@ -51,20 +55,29 @@ def by_method(rows: Iterable[Mapping[str, Any]], metric: str, *keys: str) -> dic
     return out
 
 
-def claim_a(results: Path) -> list[str]:
+def is_oracle(label: str) -> bool:
+    return label.startswith("Oracle")
+
+
+def claim_a(results: Path, proposed: str = PROPOSED) -> list[str]:
+    """Claim (a) for the learned method ``proposed`` (the default recipe's ``Proposed`` or
+    ``Proposed (paper recipe)``), ranked among every method but the oracles and the other recipe's policy."""
     eps = load(results, "completion", "episodes.csv")
     if not eps:
         return ["(a) not measured: `results/completion/episodes.csv` missing."]
     methods = sorted({r["method"] for r in eps})
-    if PROPOSED not in methods:
-        return [f"(a) not measured: no {PROPOSED} episodes in completion (methods: {methods})."]
-    others = [m for m in methods if m not in (PROPOSED, "Oracle")]
+    if proposed not in methods:
+        return [f"(a) not measured: no {proposed} episodes in completion (methods: {methods})."]
+    rivals = [m for m in methods if m != proposed and m in RECIPES]
+    others = [m for m in methods if m != proposed and not is_oracle(m) and m not in rivals]
     lines = [
-        "**(a) Proposed lowest makespan and most completed tasks across M and complexity** (`completion`)",
+        f"**(a) {proposed}: lowest makespan and most completed tasks across M and complexity** "
+        "(`completion`)",
         "",
     ]
     lines += [
-        "| cell | Proposed makespan (s) | rank | best other (s) | Proposed completed | rank | best other |"
+        f"| cell | {proposed} makespan (s) | rank | best other (s) | {proposed} completed | rank "
+        "| best other |"
     ]
     lines += ["|---|---|---|---|---|---|---|"]
     cells = sorted({(r["n_tasks"], r["complexity"]) for r in eps})
@@ -74,32 +87,33 @@ def claim_a(results: Path) -> list[str]:
     )
     wins_t = wins_n = 0
     for m, c in cells:
-        mean_t = {k: statistics.fmean(ms[(k, m, c)]) for k in [PROPOSED, *others] if ms.get((k, m, c))}
-        mean_n = {k: statistics.fmean(ns[(k, m, c)]) for k in [PROPOSED, *others] if ns.get((k, m, c))}
-        rank_t = 1 + sum(v < mean_t[PROPOSED] - 1e-12 for k, v in mean_t.items() if k != PROPOSED)
-        rank_n = 1 + sum(v > mean_n[PROPOSED] + 1e-12 for k, v in mean_n.items() if k != PROPOSED)
-        best_t = min((v, k) for k, v in mean_t.items() if k != PROPOSED)
-        best_n = max((v, k) for k, v in mean_n.items() if k != PROPOSED)
+        mean_t = {k: statistics.fmean(ms[(k, m, c)]) for k in [proposed, *others] if ms.get((k, m, c))}
+        mean_n = {k: statistics.fmean(ns[(k, m, c)]) for k in [proposed, *others] if ns.get((k, m, c))}
+        rank_t = 1 + sum(v < mean_t[proposed] - 1e-12 for k, v in mean_t.items() if k != proposed)
+        rank_n = 1 + sum(v > mean_n[proposed] + 1e-12 for k, v in mean_n.items() if k != proposed)
+        best_t = min((v, k) for k, v in mean_t.items() if k != proposed)
+        best_n = max((v, k) for k, v in mean_n.items() if k != proposed)
         wins_t, wins_n = wins_t + (rank_t == 1), wins_n + (rank_n == 1)
         lines.append(
-            f"| M = {m}, C = {c} | {fmt(*ci(ms[(PROPOSED, m, c)]))} | {rank_t} "
-            f"| {best_t[0]:.3g} ({best_t[1]}) | {fmt(*ci(ns[(PROPOSED, m, c)]))} | {rank_n} "
+            f"| M = {m}, C = {c} | {fmt(*ci(ms[(proposed, m, c)]))} | {rank_t} "
+            f"| {best_t[0]:.3g} ({best_t[1]}) | {fmt(*ci(ns[(proposed, m, c)]))} | {rank_n} "
             f"| {best_n[0]:.3g} ({best_n[1]}) |"
         )
+    excluded = "the oracles" + (f" and {', '.join(rivals)}" if rivals else "")
     summary = (
-        f"Proposed is first on makespan in {wins_t} of {len(cells)} cells and first (or tied) on completed "
-        f"tasks in {wins_n} of {len(cells)}, among {len(others) + 1} methods (oracle excluded)."
+        f"{proposed} is first on makespan in {wins_t} of {len(cells)} cells and first (or tied) on completed "
+        f"tasks in {wins_n} of {len(cells)}, among {len(others) + 1} methods ({excluded} excluded)."
     )
     lines += ["", summary]
     lines += [
         "",
-        "Paired differences Proposed − method over all cells (per scenario; negative makespan = better):",
+        f"Paired differences {proposed} − method over all cells (per scenario; negative makespan = better):",
         "",
     ]
     lines += ["| method | Δ makespan (s) | Δ completed tasks | scenarios |", "|---|---|---|---|"]
-    for k in others + (["Oracle"] if "Oracle" in methods else []):
-        dt, ht, n = paired(eps, PROPOSED, k, "makespan")
-        dn, hn, _ = paired(eps, PROPOSED, k, "n_success")
+    for k in others + rivals + [m for m in methods if is_oracle(m)]:
+        dt, ht, n = paired(eps, proposed, k, "makespan")
+        dn, hn, _ = paired(eps, proposed, k, "n_success")
         lines.append(f"| {k} | {fmt(dt, ht)} | {fmt(dn, hn)} | {n} |")
     return lines
 
@@ -126,7 +140,9 @@ def claim_b(results: Path, last: int) -> list[str]:
     ms = by_method(eps, "makespan")
     ns = by_method(eps, "n_success")
     rows = sorted(finals.items(), key=lambda kv: -statistics.fmean(kv[1].values()))
-    title = "**(b) reward ordering Proposed > GNN PPO > Mean Split > MLP PPO, No Split lowest**"
+    title = (
+        "**(b) reward ordering Proposed > GNN PPO > Mean Split > MLP PPO, No Split lowest** (paper recipe)"
+    )
     lines = [f"{title} (`reward_convergence`; final reward = mean of the last {last} joint-RL updates)", ""]
     lines += [
         "| variant | final reward (mean ± CI over seeds) | per seed | test makespan (s) | test completed |"
@@ -138,9 +154,7 @@ def claim_b(results: Path, last: int) -> list[str]:
             f"| {label} | {fmt(*ci(seeds.values()))} | {per_seed} | {fmt(*ci(ms.get((label,), [])))} "
             f"| {fmt(*ci(ns.get((label,), [])))} |"
         )
-    order = [
-        label for label, _ in rows if label in (PROPOSED, "GNN PPO", "Mean Split", "MLP PPO", "No Split")
-    ]
+    order = [label for label, _ in rows if label in (PAPER, "GNN PPO", "Mean Split", "MLP PPO", "No Split")]
     lines += ["", "Measured order of the paper's five: " + " > ".join(order) + "."]
     return lines
 
@@ -179,7 +193,7 @@ def claim_d(results: Path) -> list[str]:
     if not preds:
         return ["(d) not measured: `results/prediction_accuracy/prediction.csv` missing."]
     acc = accuracy(preds, "method", "complexity")
-    methods = sorted({k[0] for k in acc}, key=lambda s: (s != PROPOSED, s))
+    methods = sorted({k[0] for k in acc}, key=lambda s: (s not in RECIPES, s))
     cs = sorted({k[1] for k in acc})
     title = "**(d) Proposed / GNN predictors stable across complexity, MLP worse at both ends**"
     lines = [f"{title} (`prediction_accuracy`; accuracy = 1 − mean relative error over all epochs)", ""]
@@ -207,17 +221,26 @@ def beyond(results: Path) -> list[str]:
     comp = load(results, "completion", "episodes.csv") or []
     if any(r["method"] == "Oracle" for r in comp):
         m6 = [r for r in comp if r["n_tasks"] == 6]
-        lines += ["Paired makespan gap to the oracle at M = 6 (all complexities; %):", ""]
-        lines += ["| method | gap (%) | scenarios |", "|---|---|---|"]
+        lines += [
+            "Paired makespan gap to the oracle (`Oracle`: every assignment under all candidate links and the "
+            "aware split) in %, at M = 6 (all complexities) and over every cell (M ≤ 6):",
+            "",
+        ]
+        lines += [
+            "| method | gap at M = 6 (%) | gap, all cells (%) | scenarios (M = 6, all) |",
+            "|---|---|---|---|",
+        ]
         gaps = {k: paired(m6, k, "Oracle", "makespan", relative=True) for k in {r["method"] for r in m6}}
         for method, (gap, half, n) in sorted(gaps.items(), key=lambda kv: kv[1][0]):
             if method != "Oracle":
-                lines.append(f"| {method} | {fmt(100 * gap, 100 * half)} | {n} |")
+                g_all, h_all, n_all = paired(comp, method, "Oracle", "makespan", relative=True)
+                cols = (method, fmt(100 * gap, 100 * half), fmt(100 * g_all, 100 * h_all), f"{n}, {n_all}")
+                lines.append("| " + " | ".join(cols) + " |")
         lines.append("")
     gen = load(results, "generalisation", "episodes.csv")
     if gen:
         cells = sorted({(r["n_uavs"], r["n_tasks"]) for r in gen})
-        methods = sorted({r["method"] for r in gen}, key=lambda s: (s != PROPOSED, s))
+        methods = sorted({r["method"] for r in gen}, key=lambda s: (s not in RECIPES, s))
         ms = by_method(gen, "makespan", "n_uavs", "n_tasks")
         ts = by_method(gen, "decision_time", "n_uavs", "n_tasks")
         lines += ["Size generalisation (trained on N = 5, M ≤ 6; makespan in s):", ""]
@@ -240,6 +263,6 @@ def beyond(results: Path) -> list[str]:
 def report(results: Path, last: int = 10) -> str:
     """The Markdown of every claim, from the merged results under ``results``; ``last``: joint-RL updates
     averaged for the final training reward."""
-    parts = [claim_a(results), claim_b(results, last), claim_c(results)]
+    parts = [claim_a(results, PROPOSED), claim_a(results, PAPER), claim_b(results, last), claim_c(results)]
     parts += [claim_d(results), beyond(results)]
     return "\n\n".join("\n".join(p) for p in parts) + "\n"

@@ -32,6 +32,8 @@ class Variant:
         learned: train (or load from the model store) a policy with ``overrides``.
         methods: baseline names (:data:`dualgraph.baselines.METHOD_NAMES`) evaluated by this variant.
         overrides: nested config changes of the learned policy (they enter the model key).
+        recipe: the learned policy's training recipe (``configs/recipe/<name>.yaml`` with its budget, see
+            ``bench.recipe_train`` of ``configs/experiment/base.yaml``); None: the experiment's (``paper``).
         reconfigure: the evaluation's ``reconfigure`` (None: the env config's).
         max_tasks: cells with more tasks are skipped (the oracle enumerates ``N^M`` assignments).
         seeds: the training seeds it runs for (None: every seed; deterministic baselines: ``(0,)``).
@@ -45,6 +47,7 @@ class Variant:
     learned: bool = False
     methods: tuple[str, ...] = ()
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    recipe: str | None = None
     reconfigure: bool | None = None
     max_tasks: int | None = None
     seeds: tuple[int, ...] | None = None
@@ -66,6 +69,8 @@ class Variant:
         v = cls(name=name, **kw)
         if v.shard and (v.learned or not v.seeds):
             raise ValueError(f"variants.{name}: shard needs a baseline variant with a list of seeds")
+        if v.recipe is not None and not v.learned:
+            raise ValueError(f"variants.{name}: recipe needs a learned variant (learned: true)")
         return v
 
     def runs_for(self, seed: int) -> bool:
