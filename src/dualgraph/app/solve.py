@@ -1,64 +1,86 @@
-"""``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
+"""``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome), or with
+``--emit-case`` one case file line (scenario, decision, rates) for ``allocate`` / ``simulate``."""
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 from typing import Any
 
-from dualgraph.baselines import METHOD_NAMES, Method
+from dualgraph.app.output import to_json
+from dualgraph.baselines import METHOD_NAMES, Method, make_method
 from dualgraph.evaluation import solve_files
 from dualgraph.physics.errors import ValidationError
 
 
+def _policy(args: argparse.Namespace) -> Method:
+    """The policy of ``--checkpoint`` (a bad file is one error line naming it and the reason)."""
+    if not args.checkpoint:
+        raise ValidationError("--checkpoint", "is required with --method policy")
+    from dualgraph.nn.method import PolicyMethod  # torch is imported only here
+    from dualgraph.nn.policy import resolve_device
+
+    try:
+        resolve_device(args.device)
+    except ValueError as e:
+        raise ValidationError("--device", str(e).removeprefix("device: ")) from None
+    return PolicyMethod.from_checkpoint(
+        args.checkpoint, mode="greedy", k=args.k, selector=args.selector, seed=args.seed, device=args.device
+    )
+
+
 def _cmd_solve(args: argparse.Namespace) -> None:
-    kwargs: dict[str, Any] = {}
+    if args.emit_case and args.replan:
+        raise ValidationError("--emit-case", "a case holds one decision at t = 0: drop --replan")
     if args.method == "policy":
-        if not args.checkpoint:
-            raise ValidationError("--checkpoint", "is required with --method policy")
-        if not os.path.exists(args.checkpoint):
-            raise ValidationError("--checkpoint", f"{args.checkpoint}: no such file")
-        from dualgraph.nn.method import PolicyMethod  # torch is imported only here
-        from dualgraph.nn.policy import resolve_device
-
+        method = _policy(args)
+    else:
+        kwargs: dict[str, Any] = {}
+        if args.method == "random":
+            kwargs["rng"] = args.seed
+        if args.method == "oracle":
+            kwargs["n_jobs"] = args.jobs
+        method = make_method(args.method, **kwargs)
+    for path in args.files:  # one file at a time: each line is printed as soon as it is decided
         try:
-            resolve_device(args.device)
-        except ValueError as e:
-            raise ValidationError("--device", str(e).removeprefix("device: ")) from None
+            (line,) = solve_files([path], method, allocator=args.allocator, replan=args.replan)
+        except ValidationError:
+            raise
+        except ValueError as e:  # a method refusing the scenario, e.g. the oracle with M > 6
+            raise ValidationError(path, f"--method {args.method}: {e}") from None
+        if args.emit_case:
+            from dualgraph.physics.scenario import load_scenario
 
-        method: str | Method = PolicyMethod.from_checkpoint(
-            args.checkpoint,
-            mode="greedy",
-            k=args.k,
-            selector=args.selector,
-            seed=args.seed,
-            device=args.device,
-        )
-        for line in solve_files(args.files, method, allocator=args.allocator, replan=args.replan):
-            print(json.dumps(line))
-        return
-    if args.method == "random":
-        kwargs["rng"] = args.seed
-    if args.method == "oracle":
-        kwargs["n_jobs"] = args.jobs
-    for line in solve_files(args.files, args.method, allocator=args.allocator, replan=args.replan, **kwargs):
-        print(json.dumps(line))
+            case = {
+                "scenario": load_scenario(path).to_dict(),
+                "decision": line["decision"],
+                "rates": line["rates"],
+            }
+            print(to_json(case, path), flush=True)
+        else:
+            print(to_json(line, path), flush=True)
 
 
 def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
+    from dualgraph.app.cli import positive_int
+
     p = subparsers.add_parser(
-        "solve", help="decide scenario files with a baseline or the policy; one JSON line per file"
+        "solve",
+        help="decide scenario files with a baseline or the trained policy (once at t = 0; every epoch with "
+        "--replan) and simulate; one JSON line per file",
+        description="Decide each scenario file with --method (a baseline, or the trained policy with "
+        "--checkpoint), allocate and simulate. Without --replan the method decides once at t = 0 and that "
+        "decision is simulated; with --replan it re-decides the pending tasks at every decision epoch. "
+        "--emit-case prints case files for `allocate` / `simulate` instead.",
     )
     p.add_argument("files", nargs="+", metavar="FILE", help="scenario JSON (§9), or a case file holding one")
     p.add_argument("--method", choices=(*METHOD_NAMES, "policy"), default="greedy")
     p.add_argument("--checkpoint", help="trained policy checkpoint (with --method policy)")
     p.add_argument(
         "--k",
-        type=int,
+        type=positive_int,
         default=1,
-        help="candidates of the policy: 1 = its greedy decision alone; K > 1 = greedy + K - 1 samples",
+        help="candidates of the policy (>= 1): 1 = its greedy decision alone; K > 1 = greedy + K - 1 samples",
     )
     p.add_argument(
         "--selector",
@@ -73,8 +95,14 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="decide at every decision epoch (re-deciding pending tasks after each completion) instead of "
         "once at t = 0; the outcome is the whole episode's",
     )
+    p.add_argument(
+        "--emit-case",
+        action="store_true",
+        help="print a case file {scenario, decision, rates} per scenario (the decision at t = 0) for "
+        "`allocate` / `simulate`, instead of the result line",
+    )
     p.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random method")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes of the oracle")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random method and the policy's sampling")
+    p.add_argument("--jobs", type=positive_int, default=1, help="worker processes of the oracle (>= 1)")
     p.set_defaults(func=_cmd_solve)
     return p

@@ -8,6 +8,7 @@ allocator
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -25,6 +26,7 @@ from dualgraph.env.observation import (
 from dualgraph.env.render import render_ansi, render_rgb
 from dualgraph.physics.allocation import allocate
 from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import ScenarioConfig, generate_scenario
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, LAMBDA2_TOL, algebraic_connectivity, objective
 from dualgraph.physics.scenario import Scenario, load_scenario
@@ -129,7 +131,11 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.predictor_labels = bool(predictor_labels)
         self.reconfigure, self.allocator, self.flight_model = bool(reconfigure), allocator, flight_model
-        self.omega1, self.omega2, self.omega3 = float(omega1), float(omega2), float(omega3)
+        self.omega1, self.omega2, self.omega3 = (
+            _finite(omega1, "omega1"),
+            _finite(omega2, "omega2"),
+            _finite(omega3, "omega3"),
+        )
         self.scenario_order = scenario_order
         self._scenarios: tuple[Scenario, ...] | None = None
         if scenarios is not None:
@@ -171,10 +177,17 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode on a new scenario (see Starting State); returns ``(observation, info)``."""
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(
+                f"options: must be a dict such as {{'scenario': ...}} or None, got {type(options).__name__}"
+            )
+        unknown = sorted(map(repr, set(options or ()) - {"scenario"}))
+        if unknown:
+            raise ValueError(f"options: unknown keys {', '.join(unknown)} (allowed: 'scenario')")
         super().reset(seed=seed)
         index = -1
         if options and options.get("scenario") is not None:
-            sc = _as_scenario(options["scenario"])
+            sc = _as_scenario(options["scenario"], "options['scenario']")
         elif self._scenarios is not None:
             if self.scenario_order == "sample":
                 index = int(self.np_random.integers(len(self._scenarios)))
@@ -217,9 +230,22 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         """
         self._check_running()
         tl = self.timeline
+        if not isinstance(decision, Decision):
+            raise TypeError(f"decision: must be a Decision, got {type(decision).__name__}")
         if len(decision.assign) != tl.n_tasks or len(decision.split) != tl.n_tasks:
             raise ValueError(f"decision: needs {tl.n_tasks} assign entries and split rows")
         pending = set(tl.unstarted)
+        for m in sorted(pending):
+            row = decision.split[m]
+            if not isinstance(row, (tuple, list)) or not all(
+                isinstance(e, (tuple, list)) and len(e) == 2 for e in row
+            ):
+                raise ValueError(
+                    f"decision.split[{m}]: must be a sequence of (uav, fraction) pairs, got {row!r}"
+                )
+            a = decision.assign[m]
+            if isinstance(a, bool) or not isinstance(a, (int, np.integer)):
+                raise ValueError(f"decision.assign[{m}]: must be a UAV index, got {a!r}")
         decision = Decision(
             assign=tuple(int(a) if m in pending else tl.assign[m] for m, a in enumerate(decision.assign)),
             topology=decision.topology,
@@ -323,14 +349,29 @@ class UAVTaskAllocationEnv(gymnasium.Env):
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def _as_scenario(s: ScenarioLike) -> Scenario:
+def _as_scenario(s: ScenarioLike, field: str = "scenario") -> Scenario:
+    """A Scenario, its JSON dict or a JSON path as a Scenario; errors name ``field`` (and the file)."""
     if isinstance(s, Scenario):
         return s
-    if isinstance(s, Mapping):
-        return Scenario.from_dict(dict(s))
-    if isinstance(s, (str, os.PathLike)):
-        return load_scenario(s)
-    raise ValueError(f"scenario: expected a Scenario, its JSON dict or a JSON path, got {type(s).__name__}")
+    try:
+        if isinstance(s, Mapping):
+            return Scenario.from_dict(dict(s))
+        if isinstance(s, (str, os.PathLike)):
+            return load_scenario(s)
+    except ValidationError as e:
+        raise ValidationError(f"{field}: {e.field}" if e.field else field, e.reason) from None
+    raise ValueError(f"{field}: expected a Scenario, its JSON dict or a JSON path, got {type(s).__name__}")
+
+
+def _finite(v: float, name: str) -> float:
+    """``float(v)``, or a ``ValueError`` naming ``name`` if it is not a finite number."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be a number, got {v!r}") from None
+    if isinstance(v, bool) or not math.isfinite(x):
+        raise ValueError(f"{name}: must be a finite number, got {v!r}")
+    return x
 
 
 def _int_range(v: int | Sequence[int], name: str) -> tuple[int, int]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +20,7 @@ if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
 
 SPLIT_SUM_TOL = 1e-6
+_UAV_KEY = re.compile(r"0|[1-9][0-9]{0,8}", re.ASCII)  # a split key: a UAV index in canonical decimal
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,9 @@ class Decision:
     @classmethod
     def from_dict(cls, d: Any, scenario: Scenario | None = None) -> Decision:
         """Parse the §9 form ``{"assign", "topology", "split"}``; validate against ``scenario`` if given."""
-        require_mapping(d, "decision" if scenario is None else "", ("assign", "topology", "split"))
+        require_mapping(
+            d, "decision" if scenario is None else "", ("assign", "topology", "split"), optional=()
+        )
         assign = tuple(
             require_int(v, f"assign[{m}]", 0) for m, v in enumerate(require_list(d["assign"], "assign"))
         )
@@ -84,10 +88,9 @@ class Decision:
                 raise ValidationError(f"split[{m}]", f"must be an object {{uav: fraction}}, got {row!r}")
             parsed = []
             for key, v in row.items():
-                try:
-                    j = int(key)
-                except (TypeError, ValueError):
-                    raise ValidationError(f"split[{m}]", f"key {key!r} is not a UAV index") from None
+                if not (isinstance(key, str) and _UAV_KEY.fullmatch(key)):  # not "00", "+0", " 0", "٠", "0.7"
+                    raise ValidationError(f"split[{m}]", f"key {key!r} is not a UAV index (0, 1, 2, ...)")
+                j = int(key)
                 parsed.append((j, require_range(v, f"split[{m}].{key}", ge=0)))
             rows.append(tuple(sorted(parsed)))
         dec = cls(assign=assign, topology=tuple(topo), split=tuple(rows))

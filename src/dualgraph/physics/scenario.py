@@ -2,11 +2,18 @@
 
 The records are frozen dataclasses; array views used by the hot paths (allocator, timeline, env) are cached
 on first access. Generation lives in :mod:`dualgraph.physics.generator`.
+
+:meth:`Scenario.from_dict` rejects unknown keys (naming them) and bounds every physical field to
+:data:`FIELD_RANGES` (units of DESIGN.md §1): positive quantities lie in [1e-6, 1e6] (``deadline`` up to
+1e9 s), ``radius`` and ``weight`` in [0, 1e6], coordinates and velocity components in [-1e6, 1e6], link
+``gain`` in [1e-12, 1e12], ``los`` in [1e-12, 1], ``N0`` in [1e-12, 1e6] W/MHz and ``R_min`` in [1e-6, 1e3]
+Mbit/s. The paper's ranges (DESIGN.md §2) lie far inside them; within them no single quantity overflows a
+float (a result that still does, e.g. ``2^(R_min/b)`` for ``R_min`` far above a tiny ``B_max``, is reported
+as an error by the command line).
 """
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
@@ -18,6 +25,7 @@ import numpy as np
 
 from dualgraph.physics.errors import (
     ValidationError,
+    read_json,
     require_int,
     require_list,
     require_mapping,
@@ -55,6 +63,21 @@ class UavCol(IntEnum):
     V_MAX = 9
     A_MAX = 10
 
+
+# (strict lower, inclusive lower, inclusive upper) bound per field; coordinates: |x| <= COORD_BOUND
+FIELD_RANGES: dict[str, tuple[float | None, float | None, float]] = {
+    **{k: (0.0, 1e-6, 1e6) for k in ("sense_rate", "p_max", "b_max", "cpu_freq", "kappa", "v_max", "a_max")},
+    "radius": (None, 0.0, 1e6),
+    "data": (0.0, 1e-6, 1e6),
+    "cycles_per_bit": (0.0, 1e-6, 1e6),
+    "weight": (None, 0.0, 1e6),
+    "deadline": (0.0, 1e-6, 1e9),
+    "gain": (0.0, 1e-12, 1e12),
+    "los": (0.0, 1e-12, 1.0),
+    "N0": (0.0, 1e-12, 1e6),
+    "R_min": (0.0, 1e-6, 1e3),
+}
+COORD_BOUND = 1e6
 
 TASK_COLUMNS = tuple(c.name.lower() for c in TaskCol)  # x, y, radius, data, cycles_per_bit, weight, deadline
 UAV_COLUMNS = tuple(c.name.lower() for c in UavCol)  # x, y, vx, vy, sense_rate, ..., v_max, a_max
@@ -260,9 +283,9 @@ class Scenario:
     @classmethod
     def from_dict(cls, d: Any) -> Scenario:
         """Parse and validate the §9 JSON form. Raises :class:`ValidationError` naming the field."""
-        require_mapping(d, "", ("version", "uavs", "tasks", "deps", "links", "params"))
-        if d["version"] != SCHEMA_VERSION:
-            raise ValidationError("version", f"must be {SCHEMA_VERSION}, got {d['version']!r}")
+        require_mapping(d, "", ("version", "uavs", "tasks", "deps", "links", "params"), optional=())
+        if type(d["version"]) is not int or d["version"] != SCHEMA_VERSION:  # not True, not 1.0
+            raise ValidationError("version", f"must be the integer {SCHEMA_VERSION}, got {d['version']!r}")
         uavs = tuple(_parse_uav(u, f"uavs[{k}]") for k, u in enumerate(require_list(d["uavs"], "uavs")))
         if not uavs:
             raise ValidationError("uavs", "must hold at least one UAV")
@@ -271,11 +294,8 @@ class Scenario:
             raise ValidationError("tasks", "must hold at least one task")
         deps = parse_deps(d["deps"], len(tasks))
         links = _parse_links(d["links"], len(uavs))
-        p = require_mapping(d["params"], "params", ("N0", "R_min"))
-        params = Params(
-            N0=require_range(p["N0"], "params.N0", gt=0),
-            R_min=require_range(p["R_min"], "params.R_min", gt=0),
-        )
+        p = require_mapping(d["params"], "params", ("N0", "R_min"), optional=())
+        params = Params(N0=_field(p, "N0", "params"), R_min=_field(p, "R_min", "params"))
         return cls(uavs=uavs, tasks=tasks, deps=deps, links=links, params=params)
 
 
@@ -283,21 +303,27 @@ _UAV_POSITIVE = ("sense_rate", "p_max", "b_max", "cpu_freq", "kappa", "v_max", "
 _TASK_FIELDS = ("center", "radius", "data", "cycles_per_bit", "weight", "deadline")
 
 
+def _field(d: dict, key: str, f: str) -> float:
+    """``d[key]`` as a finite float in its :data:`FIELD_RANGES` range, or raise naming ``f.key``."""
+    gt, ge, le = FIELD_RANGES[key]
+    return require_range(d[key], f"{f}.{key}", gt=gt, ge=ge, le=le)
+
+
 def _parse_uav(u: Any, f: str) -> UAV:
-    require_mapping(u, f, ("pos", "vel", *_UAV_POSITIVE))
-    vals = {k: require_range(u[k], f"{f}.{k}", gt=0) for k in _UAV_POSITIVE}
-    return UAV(pos=require_vec2(u["pos"], f"{f}.pos"), vel=require_vec2(u["vel"], f"{f}.vel"), **vals)
+    require_mapping(u, f, ("pos", "vel", *_UAV_POSITIVE), optional=())
+    vals = {k: _field(u, k, f) for k in _UAV_POSITIVE}
+    return UAV(
+        pos=require_vec2(u["pos"], f"{f}.pos", COORD_BOUND),
+        vel=require_vec2(u["vel"], f"{f}.vel", COORD_BOUND),
+        **vals,
+    )
 
 
 def _parse_task(t: Any, f: str) -> Task:
-    require_mapping(t, f, _TASK_FIELDS)
+    require_mapping(t, f, _TASK_FIELDS, optional=())
     return Task(
-        center=require_vec2(t["center"], f"{f}.center"),
-        radius=require_range(t["radius"], f"{f}.radius", ge=0),
-        data=require_range(t["data"], f"{f}.data", gt=0),
-        cycles_per_bit=require_range(t["cycles_per_bit"], f"{f}.cycles_per_bit", gt=0),
-        weight=require_range(t["weight"], f"{f}.weight", ge=0),
-        deadline=require_range(t["deadline"], f"{f}.deadline", gt=0),
+        center=require_vec2(t["center"], f"{f}.center", COORD_BOUND),
+        **{k: _field(t, k, f) for k in _TASK_FIELDS[1:]},
     )
 
 
@@ -361,7 +387,7 @@ def _parse_links(raw: Any, n_uavs: int) -> tuple[Link, ...]:
     seen: set[tuple[int, int]] = set()
     for k, lk in enumerate(require_list(raw, "links")):
         f = f"links[{k}]"
-        require_mapping(lk, f, ("i", "j", "gain", "los"))
+        require_mapping(lk, f, ("i", "j", "gain", "los"), optional=())
         i = require_int(lk["i"], f"{f}.i", 0, n_uavs)
         j = require_int(lk["j"], f"{f}.j", 0, n_uavs)
         if i == j:
@@ -370,30 +396,31 @@ def _parse_links(raw: Any, n_uavs: int) -> tuple[Link, ...]:
         if key in seen:
             raise ValidationError(f, f"duplicate link {key}")
         seen.add(key)
-        gain = require_range(lk["gain"], f"{f}.gain", gt=0)
-        los = require_range(lk["los"], f"{f}.los", gt=0, le=1)
+        gain, los = _field(lk, "gain", f), _field(lk, "los", f)
         out.append(Link(i=key[0], j=key[1], gain=gain, los=los))
     return tuple(out)
+
+
+CASE_KEYS = ("scenario", "decision", "rates")
 
 
 def load_scenario(path: str | os.PathLike) -> Scenario:
     """The scenario of a §9 JSON file, or of a case file holding one under ``"scenario"``.
 
+    A case file may hold only ``scenario``, ``decision`` and ``rates`` (:data:`CASE_KEYS`).
+
     Raises:
-        ValidationError: a missing file, invalid JSON or an invalid scenario (the field prefixed by the path).
+        ValidationError: an unreadable file (:func:`~dualgraph.physics.errors.read_json`), invalid JSON, an
+            unknown key or an invalid scenario (the field prefixed by the path).
     """
-    try:
-        with open(path, encoding="utf-8") as fh:
-            raw = json.load(fh)
-    except FileNotFoundError:
-        raise ValidationError(str(path), "no such file") from None
-    except json.JSONDecodeError as e:
-        raise ValidationError(
-            str(path), f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
-        ) from None
+    raw = read_json(path)
     if isinstance(raw, dict) and "scenario" in raw and "uavs" not in raw:  # a case file
+        try:
+            require_mapping(raw, "", ("scenario",), optional=CASE_KEYS[1:])
+        except ValidationError as e:
+            raise ValidationError(f"{path}: {e.field}", e.reason) from None
         raw = raw["scenario"]
-    require_mapping(raw, "", ())
+    require_mapping(raw, str(path), ())
     try:
         return Scenario.from_dict(raw)
     except ValidationError as e:

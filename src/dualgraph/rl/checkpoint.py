@@ -8,7 +8,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from dualgraph.nn.method import CheckpointError, read_checkpoint
 from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig
+
+__all__ = ["CheckpointError", "load_checkpoint", "restore", "save_checkpoint"]
 
 
 def save_checkpoint(
@@ -41,8 +44,13 @@ def save_checkpoint(
 
 
 def load_checkpoint(path: str) -> dict[str, Any]:
-    """Read a checkpoint with ``weights_only=True``."""
-    return torch.load(path, map_location="cpu", weights_only=True)
+    """Read a checkpoint with ``weights_only=True``; an unreadable, truncated, foreign or unsafe file raises
+    :class:`~dualgraph.nn.method.CheckpointError` naming it and the reason."""
+    ck = read_checkpoint(path)
+    for key in ("policy_config", "model", "stage", "step", "torch_rng", "numpy_rng", "extra"):
+        if key not in ck:
+            raise CheckpointError(str(path), f"not a training checkpoint: missing key {key!r}")
+    return ck
 
 
 def restore(

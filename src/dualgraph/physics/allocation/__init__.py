@@ -39,6 +39,7 @@ from dualgraph.physics.allocation.arrays import (
     allocate_arrays,
 )
 from dualgraph.physics.allocation.kkt import allocate_scalar
+from dualgraph.physics.errors import ValidationError, require_int, require_number
 from dualgraph.physics.scenario import TaskCol, UavCol
 from dualgraph.physics.timeline.simulate import rates_to_list
 
@@ -221,11 +222,13 @@ def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **opti
         :class:`Allocation` with an entry per directed retained link and per transmitting UAV.
 
     Raises:
-        ValueError: unknown ``method`` / option, or a retained link that is not a candidate link.
+        ValueError: unknown ``method`` / option, a retained link that is not a candidate link, or (a
+            :class:`~dualgraph.physics.errors.ValidationError`) an index out of range or not an integer.
     """
     _check_options(method, options)
     prep = _prepare(scenario, decision) if 2 * len(decision.topology) <= arrays._SMALL_LINKS else None
     if prep is None:  # large or unusual input: the numpy path (which also raises the errors)
+        _check_indices(scenario, decision)
         links = directed_links(decision)
         i, j = links[:, 0], links[:, 1]
         g = scenario.eq_gain_matrix[i, j]
@@ -270,6 +273,32 @@ def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **opti
         messages=(*raw.messages, *_stray(total, kept)),
         iterations=raw.iterations,
     )
+
+
+def _check_indices(scenario: Scenario, decision: Decision) -> None:
+    """Raise :class:`ValidationError` naming the entry unless every index of ``decision`` is an integer UAV
+    index of ``scenario`` and it has one assignment and split row per task (what numpy would index with)."""
+    n, m = scenario.n_uavs, scenario.n_tasks
+    if len(decision.assign) != m or len(decision.split) != m:
+        raise ValidationError(
+            "decision",
+            f"needs {m} assign entries and split rows, got {len(decision.assign)} / {len(decision.split)}",
+        )
+    for k, i in enumerate(decision.assign):
+        require_int(i, f"decision.assign[{k}]", 0, n)
+    for k, pair in enumerate(decision.topology):
+        if not (isinstance(pair, (tuple, list)) and len(pair) == 2):
+            raise ValidationError(f"decision.topology[{k}]", f"must be a pair (i, j), got {pair!r}")
+        require_int(pair[0], f"decision.topology[{k}][0]", 0, n)
+        require_int(pair[1], f"decision.topology[{k}][1]", 0, n)
+    for k, row in enumerate(decision.split):
+        if not isinstance(row, (tuple, list)):
+            raise ValidationError(f"decision.split[{k}]", f"must be a sequence of (j, x) pairs, got {row!r}")
+        for entry in row:
+            if not (isinstance(entry, (tuple, list)) and len(entry) == 2):
+                raise ValidationError(f"decision.split[{k}]", f"must hold (j, x) pairs, got {entry!r}")
+            require_int(entry[0], f"decision.split[{k}].{entry[0]}", 0, n)
+            require_number(entry[1], f"decision.split[{k}].{entry[0]}")
 
 
 def _stray(total: float, kept: float) -> tuple[str, ...]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -48,6 +47,7 @@ def simulate(
         rates = allocate(scenario, decision, method=allocator).rates
     elif validate:
         check_rates(scenario, decision, rates)
+        rates = {k: float(r) for k, r in rates.items()}  # numpy scalars as plain floats (the same values)
     tl = Timeline(scenario, flight_model=flight_model)
     tl.apply(decision.assign, decision.split, rates)
     tl.run()
@@ -55,17 +55,26 @@ def simulate(
 
 
 def check_rates(scenario: Scenario, decision: Decision, rates: Mapping[tuple[int, int], float]) -> None:
-    """Rates must be finite and > 0, only on retained directed links, and present on every link that
-    carries data under the decision."""
+    """Rates must be a mapping ``{(i, j): rate}`` of finite numbers > 0 (numpy scalars allowed, ``bool`` not),
+    only on retained directed links, and present on every link that carries data under the decision."""
+    if not isinstance(rates, Mapping):
+        raise TypeError(f"rates: must be a mapping {{(i, j): Mbit/s}}, got {type(rates).__name__}")
     retained = set()
     for i, j in decision.topology:
         retained.add((i, j))
         retained.add((j, i))
-    for (i, j), r in rates.items():
+    for key, r in rates.items():
+        if not (isinstance(key, tuple) and len(key) == 2):
+            raise ValidationError(f"rates[{key!r}]", "a key must be a pair (i, j) of UAV indices")
+        i, j = key
         f = f"rates[({i}, {j})]"
         if (i, j) not in retained:
             raise ValidationError(f, f"({i}, {j}) is not a retained directed link")
-        if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
+        try:
+            ok = require_number(r, f) > 0
+        except ValidationError:
+            ok = False
+        if not ok:
             raise ValidationError(f, f"must be a finite rate > 0, got {r!r}")
     for m, row in enumerate(decision.split):
         i = decision.assign[m]
