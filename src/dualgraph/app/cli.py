@@ -157,7 +157,12 @@ def _cmd_simulate(args: argparse.Namespace) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="dualgraph", description=__doc__)
+    p = _Parser(
+        prog="dualgraph",
+        description="Multi-UAV task allocation: generate a scenario, allocate and simulate a case, decide "
+        "scenario files (solve), turn mission text into a task graph (nl2graph). Output is strict JSON on "
+        "stdout; bad input exits with code 2 and one line on stderr naming the field or file and the reason.",
+    )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("scenario", help="generate a scenario and print its JSON")
     s.add_argument("--uavs", type=int, default=5)
@@ -202,7 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_common(args)
             result = args.func(args)
             if result is not None:
-                text = to_json(result, indent=1)
+                text = to_json(result, getattr(args, "case", ""), indent=1)
                 if getattr(args, "output", None):
                     write_text(args.output, text + "\n")
                 else:

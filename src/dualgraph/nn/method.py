@@ -80,6 +80,16 @@ def read_checkpoint(path: str | os.PathLike, map_location: str = "cpu") -> dict[
     return ck
 
 
+def check_weights(name: str, state: dict[str, Any]) -> None:
+    """Raise :class:`CheckpointError` naming the file and the entry unless every entry of the state dict
+    ``state`` is a tensor and every floating tensor is finite."""
+    for key, value in state.items():
+        if not isinstance(value, torch.Tensor):
+            raise CheckpointError(name, f"model.{key}: not a tensor ({type(value).__name__})")
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise CheckpointError(name, f"model.{key}: non-finite weights (NaN or inf)")
+
+
 def load_policy(path: str | os.PathLike, map_location: str = "cpu") -> DualGraphPolicy:
     """The policy of a checkpoint (:func:`read_checkpoint`), in eval mode; a wrong architecture, missing keys
     or non-finite weights raise one :class:`CheckpointError` naming the file (the weights are checked here, at
@@ -96,11 +106,7 @@ def load_policy(path: str | os.PathLike, map_location: str = "cpu") -> DualGraph
         pol = DualGraphPolicy(PolicyConfig(**cfg))
     except Exception as e:  # unknown fields (TypeError), failed asserts or checks of the config
         raise CheckpointError(name, f"policy_config does not build a policy ({_first_line(e)})") from None
-    for key, value in state.items():
-        if not isinstance(value, torch.Tensor):
-            raise CheckpointError(name, f"model.{key}: not a tensor ({type(value).__name__})")
-        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
-            raise CheckpointError(name, f"model.{key}: non-finite weights (NaN or inf)")
+    check_weights(name, state)
     try:
         pol.load_state_dict(state)
     except Exception as e:  # missing / unexpected keys or shape mismatches: another architecture

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dualgraph.nn.method import CheckpointError, read_checkpoint
+from dualgraph.nn.method import CheckpointError, check_weights, read_checkpoint
 from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig
 
 __all__ = ["CheckpointError", "load_checkpoint", "restore", "save_checkpoint"]
@@ -44,12 +44,16 @@ def save_checkpoint(
 
 
 def load_checkpoint(path: str) -> dict[str, Any]:
-    """Read a checkpoint with ``weights_only=True``; an unreadable, truncated, foreign or unsafe file raises
-    :class:`~dualgraph.nn.method.CheckpointError` naming it and the reason."""
+    """Read a checkpoint with ``weights_only=True``; an unreadable, truncated, foreign or unsafe file, a
+    missing key or non-finite weights raise :class:`~dualgraph.nn.method.CheckpointError` naming it and the
+    reason."""
     ck = read_checkpoint(path)
     for key in ("policy_config", "model", "stage", "step", "torch_rng", "numpy_rng", "extra"):
         if key not in ck:
             raise CheckpointError(str(path), f"not a training checkpoint: missing key {key!r}")
+    if not isinstance(ck["model"], dict):
+        raise CheckpointError(str(path), "not a training checkpoint: model must be a state dict")
+    check_weights(str(path), ck["model"])
     return ck
 
 
