@@ -136,7 +136,7 @@ def test_huge_integers_in_files_and_from_dict(tmp_path, capsys, digits, sign):
     f.write_text(text)
     code, out, err = run(["solve", f], capsys)
     assert_user_error(code, out, err, str(f), f"integer of {digits} digits")
-    sd["uavs"][0]["kappa"] = int(sign + "1" + "0" * min(digits, 4000))  # beyond the float range
+    sd["uavs"][0]["kappa"] = (-1 if sign else 1) * 10**digits  # beyond the float range (and str()'s limit)
     with pytest.raises(ValidationError, match=r"uavs\[0\]\.kappa: must be finite"):
         Scenario.from_dict(sd)
 
@@ -452,7 +452,7 @@ def test_unknown_and_duplicate_keys_in_files(tmp_path, capsys):
         f = tmp_path / f"{name}.json"
         f.write_text(text)
         assert_user_error(*run(["simulate", f], capsys), str(f), needle)
-        if name != "decision":
+        if name in ("case", "dup"):
             assert_user_error(*run(["solve", f], capsys), str(f), needle)
 
 

@@ -367,10 +367,12 @@ def _finite(v: float, name: str) -> float:
     """``float(v)``, or a ``ValueError`` naming ``name`` if it is not a finite number."""
     try:
         x = float(v)
+    except OverflowError:  # an int beyond the float range
+        x = math.inf
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a number, got {v!r}") from None
+        raise ValueError(f"{name}: must be a number, got {type(v).__name__}") from None
     if isinstance(v, bool) or not math.isfinite(x):
-        raise ValueError(f"{name}: must be a finite number, got {v!r}")
+        raise ValueError(f"{name}: must be a finite number, got {x if not isinstance(v, bool) else v!r}")
     return x
 
 

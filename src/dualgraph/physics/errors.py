@@ -49,10 +49,9 @@ def require_number(value: Any, field: str) -> float:
             raise ValidationError(field, f"must be a number, got {value!r}") from None
     try:
         value = float(value)
-    except OverflowError:  # an int beyond the float range
-        raise ValidationError(
-            field, f"must be finite, got an integer of {len(str(abs(value)))} digits"
-        ) from None
+    except OverflowError:  # an int beyond the float range (str() of it may itself be refused: no digits)
+        exponent = int(abs(value).bit_length() * math.log10(2))
+        raise ValidationError(field, f"must be finite, got an integer of about 1e{exponent}") from None
     if not math.isfinite(value):
         raise ValidationError(field, f"must be finite, got {value!r}")
     return value

@@ -88,7 +88,7 @@ def parse_rates(raw: Any, n_uavs: int, field_name: str = "rates") -> dict[tuple[
     out: dict[tuple[int, int], float] = {}
     for k, e in enumerate(require_list(raw, field_name)):
         f = f"{field_name}[{k}]"
-        require_mapping(e, f, ("i", "j", "rate"))
+        require_mapping(e, f, ("i", "j", "rate"), optional=())
         i = require_int(e["i"], f"{f}.i", 0, n_uavs)
         j = require_int(e["j"], f"{f}.j", 0, n_uavs)
         r = require_number(e["rate"], f"{f}.rate")
