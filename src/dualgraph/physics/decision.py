@@ -88,7 +88,9 @@ class Decision:
                 raise ValidationError(f"split[{m}]", f"must be an object {{uav: fraction}}, got {row!r}")
             parsed = []
             for key, v in row.items():
-                if not (isinstance(key, str) and _UAV_KEY.fullmatch(key)):  # not "00", "+0", " 0", "٠", "0.7"
+                # canonical decimal strings ("0", "12"; not "00", "+0", " 0", "٠", "0.7"), or ints from Python
+                canonical = isinstance(key, str) and _UAV_KEY.fullmatch(key)
+                if not (canonical or (isinstance(key, int) and not isinstance(key, bool) and key >= 0)):
                     raise ValidationError(f"split[{m}]", f"key {key!r} is not a UAV index (0, 1, 2, ...)")
                 j = int(key)
                 parsed.append((j, require_range(v, f"split[{m}].{key}", ge=0)))
