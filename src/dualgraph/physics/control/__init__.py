@@ -18,7 +18,7 @@ from dualgraph.physics.control.dynamics import (
     project_control_cvxpy,
     safety_filter,
 )
-from dualgraph.physics.control.execution import Execution, FrameRange, assign_frames, execute
+from dualgraph.physics.control.execution import Execution, FrameRange, assign_frames, execute, frame_counts
 
 __all__ = [
     "ControlConfig",
@@ -31,6 +31,7 @@ __all__ = [
     "control_step",
     "deadlock_bias",
     "execute",
+    "frame_counts",
     "fly",
     "integrate",
     "nominal_control",

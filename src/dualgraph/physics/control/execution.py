@@ -53,6 +53,11 @@ def assign_frames(n_frames: int, split_row: Sequence[tuple[int, float]]) -> tupl
     return tuple(out)
 
 
+def frame_counts(scenario: Scenario, frame_size: float) -> tuple[int, ...]:
+    """Image frames per task: ``max(1, round(L_m / frame_size))`` (``frame_size`` Mbit per frame)."""
+    return tuple(max(1, round(float(d) / frame_size)) for d in scenario.task_array[:, TaskCol.DATA])
+
+
 @dataclass(frozen=True)
 class Execution:
     """A kinematic flight of an allocation's plan (see :func:`execute`). Per-task tuples are in task order.
@@ -201,7 +206,7 @@ def execute(
     finish = [nan if f is None else f for f in compute.finish]
     traj = Trajectory(np.array(ts), np.stack(ps), np.stack(vs), np.stack(us), relaxed)
     completed = not any(math.isnan(f) for f in finish)
-    n_frames = tuple(max(1, round(ta[m, TaskCol.DATA] / frame_size)) for m in range(m_count))
+    n_frames = frame_counts(scenario, frame_size)
     return Execution(
         trajectory=traj,
         start=tuple(start),

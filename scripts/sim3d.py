@@ -1,0 +1,150 @@
+"""Application case in a rigid-body engine (pybullet): text -> task graph -> decision -> 3-D flight.
+
+    python scripts/sim3d.py                                 # the example text, Greedy, frames saved
+    python scripts/sim3d.py quick=true                      # the 5-UAV, 3-task CI scenario
+    python scripts/sim3d.py checkpoint=checkpoints/default.pt "text='A at (10, 10); then B at (80, 70)'"
+    python scripts/sim3d.py mode=experiment                 # makespan vs complexity, all methods
+
+mode=run writes ``execution.json``, ``frames/`` (PNG), ``trajectories_3d.png`` and ``gantt.png`` into the
+Hydra run directory; mode=experiment writes ``runs.csv``, ``summary.csv`` and ``metadata.json`` into
+``results_dir`` and the figure to ``figure``. The backend is :mod:`dualgraph.app.sim3d`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import matplotlib
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate, to_absolute_path
+from omegaconf import DictConfig, OmegaConf
+
+matplotlib.use("Agg")
+
+from dualgraph.app.sim3d import ColourDetector, SimConfig, run_plan  # noqa: E402
+from dualgraph.app.sim3d import experiment as exp  # noqa: E402
+from dualgraph.app.sim3d.plots import fig_experiment, plot_gantt_3d, plot_trajectories_3d  # noqa: E402
+from dualgraph.experiments.application import decide  # noqa: E402
+from dualgraph.language import build_scenario, text_to_graph  # noqa: E402
+from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _plain(node) -> dict:
+    return OmegaConf.to_container(node, resolve=True)  # type: ignore[return-value]
+
+
+def run(cfg: DictConfig) -> None:
+    client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
+    graph = text_to_graph(cfg.quick_text if cfg.quick else cfg.text, client)
+    sc = build_scenario(
+        graph,
+        n_uavs=cfg.scenario.n_uavs,
+        rng=np.random.default_rng(cfg.seed),
+        formation=cfg.scenario.formation,
+        spacing=cfg.scenario.spacing,
+    )
+    dec, source = decide(sc, cfg.method, cfg.checkpoint)
+    out = simulate(sc, dec, allocator=cfg.allocator)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    ex = run_plan(
+        sc,
+        dec,
+        out,
+        control=instantiate(cfg.control),
+        config=SimConfig.from_dict(_plain(cfg.sim)),
+        frame_size=cfg.frame_size,
+        detector=ColourDetector(**_plain(cfg.detector)),
+        frames_dir=run_dir / "frames" if cfg.save_frames else None,
+    )
+    names = [t.name for t in graph.tasks]
+    summary = ex.to_dict(names, [int(i) for i in out.sensing_uav])
+    summary.update(task_graph=graph.to_dict(), decision=dec.to_dict(), decision_source=source)
+    (run_dir / "execution.json").write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
+    plot_trajectories_3d(str(run_dir / "trajectories_3d.png"), sc, ex, names)
+    plot_gantt_3d(str(run_dir / "gantt.png"), names, out, ex)
+    print(f"decision ({source}): assign {list(dec.assign)}")
+    print(
+        f"{'task':>6} {'UAV':>4} {'start':>7} {'arrive':>7} {'sensed':>7} {'finish':>7} {'frames':>6} found"
+    )
+    for m, t in enumerate(summary["tasks"]):
+        print(
+            f"{t['name']:>6} {t['uav']:>4} {t['start']:7.2f} {t['arrive']:7.2f} {t['sensing_done']:7.2f} "
+            f"{t['finish']:7.2f} {t['n_frames']:6d} {ex.found[m]}"
+        )
+    det_ms = 1e3 * summary["detector_seconds_per_frame"]
+    model_ms = 1e3 * summary["model_seconds_per_frame"]
+    print(
+        f"makespan: timeline {out.makespan:.2f} s, 3-D simulation {ex.makespan:.2f} s; min separation "
+        f"{ex.min_separation:.2f} m; relaxed CBF steps {ex.n_relaxed}; "
+        f"faults {[f['kind'] for f in ex.faults]}"
+    )
+    print(
+        f"frames {sum(ex.n_frames)}, detections {summary['n_detections']}, all targets found "
+        f"{all(ex.found)}; detector {det_ms:.2f} ms/frame (measured) vs model compute kappa c L / f "
+        f"{model_ms:.0f} ms/frame; wall {ex.wall_seconds:.1f} s "
+        f"(render {ex.render_seconds:.2f} s)"
+    )
+    print(f"wrote execution.json, frames/, trajectories_3d.png, gantt.png to {run_dir}")
+
+
+def experiment(cfg: DictConfig) -> None:
+    bench = OmegaConf.load(ROOT / "configs" / "experiment" / "sim3d.yaml").bench.sim3d
+    grid = _plain(OmegaConf.merge(bench, cfg.sweep))
+    if cfg.quick:
+        grid.update(complexity=grid["complexity"][:: max(1, len(grid["complexity"]) - 1)], n_seeds=1)
+    grid["checkpoint"] = to_absolute_path(grid["checkpoint"])
+    sweep = exp.Sweep(**{k: tuple(v) if isinstance(v, list) else v for k, v in grid.items()})
+    t0 = time.perf_counter()
+    rows = exp.run_sweep(sweep, instantiate(cfg.control), SimConfig.from_dict(_plain(cfg.sim)), progress=True)
+    wall = time.perf_counter() - t0
+    summary = exp.summarise(rows)
+    out = Path(to_absolute_path(cfg.results_dir))
+    out.mkdir(parents=True, exist_ok=True)
+    exp.write_csv(out / "runs.csv", rows, exp.RUN_FIELDS)
+    exp.write_csv(out / "summary.csv", summary, exp.SUMMARY_FIELDS)
+    meta = {
+        "sweep": {**grid, "checkpoint": str(cfg.sweep.get("checkpoint", bench.checkpoint))},
+        "wall_seconds": wall,
+        "runs": len(rows),
+        "python": platform.python_version(),
+        "overrides": [a for a in sys.argv[1:] if not a.startswith(("hydra.", "results_dir=", "figure="))],
+    }
+    (out / "metadata.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
+    fig = fig_experiment([r for r in summary if r["complexity"] != "all"])
+    fig_path = Path(to_absolute_path(cfg.figure))
+    fig_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(fig_path, dpi=120)
+    for r in summary:
+        if r["complexity"] == "all":
+            print(
+                f"{r['method']:>8}: sim {r['sim_mean']:.2f} s, timeline {r['timeline_mean']:.2f} s, gap "
+                f"{r['gap_mean']:.2f} +- {r['gap_ci']:.2f} s ({100 * r['rel_gap_mean']:.0f} %), "
+                f"{r['n_completed']} completed, {r['n_faulty']} with faults"
+            )
+    print(
+        f"{len(rows)} runs in {wall:.0f} s; wrote {out}/runs.csv, summary.csv, metadata.json and {fig_path}"
+    )
+
+
+@hydra.main(version_base="1.3", config_path="../configs", config_name="sim3d")
+def main(cfg: DictConfig) -> None:
+    if cfg.mode == "run":
+        run(cfg)
+    elif cfg.mode == "experiment":
+        experiment(cfg)
+    else:
+        raise SystemExit(f"mode: must be run or experiment, got {cfg.mode!r}")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    main()
