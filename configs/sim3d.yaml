@@ -56,7 +56,7 @@ detector:                   # dualgraph.app.sim3d.ColourDetector
   ratio: 2.0
   min_area: 4
 
-sweep: {}                   # mode=experiment: overrides of bench.sim3d, e.g. sweep.n_seeds=1
+sweep: {}                   # mode=experiment: overrides of bench.sim3d, e.g. +sweep.n_seeds=1
 results_dir: results/sim3d  # mode=experiment: runs.csv, summary.csv, metadata.json
 figure: figures/sim3d_makespan.png
 

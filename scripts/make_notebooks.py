@@ -37,6 +37,23 @@ EXP = RESULTS / "{experiment}"
 plotting.ensure_merged(EXP)  # merges the finished jobs only if the summary files are missing
 print(EXP.resolve())"""
 
+SETUP_SIM3D = """\
+%matplotlib inline
+import os
+from pathlib import Path
+
+from IPython.display import Markdown, display
+
+from dualgraph.app.sim3d.experiment import markdown_table, read_csv
+from dualgraph.app.sim3d.plots import fig_experiment
+
+# Results: $DUALGRAPH_RESULTS/sim3d when it holds this experiment's runs, else the committed results/sim3d.
+EXP = Path(os.environ.get("DUALGRAPH_RESULTS", "results")) / "sim3d"
+if not (EXP / "summary.csv").exists():
+    EXP = next(p for p in (Path("results/sim3d"), Path("../results/sim3d")) if (p / "summary.csv").exists())
+summary = read_csv(EXP / "summary.csv")
+print(EXP.resolve())"""
+
 GROUPS = {
     "reward_convergence": {
         "title": "Reward convergence (Fig. figRewardConvergence)",
@@ -107,6 +124,19 @@ GROUPS = {
             "display(Markdown((EXP / 'table.md').read_text()))",
         ],
     },
+    "sim3d": {
+        "title": "Application case in 3-D (pybullet; Fig. Sim2Real_Res)",
+        "text": "Makespan against task-graph complexity when the decisions of Proposed (checkpoint), HEFT "
+        "and Greedy are flown by rigid-body quadrotors in pybullet (take-off, climb, cameras, detection), "
+        "beside the timeline's makespan, and the gap simulation - timeline per method (M = 6, N = 5). Bands "
+        "and bars: 95 % CI over scenarios.",
+        "command": "python scripts/sim3d.py mode=experiment",
+        "setup": SETUP_SIM3D,
+        "cells": [
+            "display(fig_experiment([r for r in summary if r['complexity'] != 'all']))",
+            "display(Markdown(markdown_table(summary)))",
+        ],
+    },
 }
 
 
@@ -114,10 +144,11 @@ def build(name: str, spec: dict) -> nbformat.NotebookNode:
     nb = new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}
-    cmd = f"python scripts/benchmark.py -m experiment={name} hydra/launcher=joblib"
-    head = f"# {spec['title']}\n\n{spec['text']}\n\nResults come from `{cmd}` (see docs/results_section.md);"
+    cmd = spec.get("command", f"python scripts/benchmark.py -m experiment={name} hydra/launcher=joblib")
+    where = "README" if "command" in spec else "see docs/results_section.md"
+    head = f"# {spec['title']}\n\n{spec['text']}\n\nResults come from `{cmd}` ({where});"
     head += " this notebook only reads them."
-    cells = [new_markdown_cell(head), new_code_cell(SETUP.format(experiment=name))]
+    cells = [new_markdown_cell(head), new_code_cell(spec.get("setup", SETUP).format(experiment=name))]
     cells += [new_code_cell(src) for src in spec["cells"]]
     for i, c in enumerate(cells):
         c["id"] = f"{name[:20]}-{i}"

@@ -182,3 +182,31 @@ def test_script_quick_writes_its_outputs(tmp_path):
     assert (tmp_path / "trajectories_3d.png").stat().st_size > 0 and (
         tmp_path / "gantt.png"
     ).stat().st_size > 0
+
+
+# ---------------------------------------------------------------------------------------------- experiment
+def test_sweep_flies_each_method_and_summarises():
+    from dualgraph.app.sim3d import experiment as exp
+    from dualgraph.app.sim3d.plots import fig_experiment
+
+    sweep = exp.Sweep(n_tasks=2, complexity=(0.5,), n_seeds=1, methods=("proposed", "greedy"),
+                      checkpoint=str(ROOT / "checkpoints" / "default.pt"))  # fmt: skip
+    rows = exp.run_sweep(sweep)
+    assert [r["method"] for r in rows] == ["proposed", "greedy"] and set(rows[0]) == set(exp.RUN_FIELDS)
+    for r in rows:
+        assert r["completed"] and r["reached"] and r["all_targets_found"] and r["faults"] == ""
+        assert r["gap"] == pytest.approx(r["sim_makespan"] - r["timeline_makespan"]) and r["gap"] > 0
+        assert r["n_frames"] > 0 and r["min_separation"] >= CFG.d_min
+    summary = exp.summarise(rows)
+    assert [(s["method"], s["complexity"]) for s in summary] == [
+        ("proposed", 0.5), ("greedy", 0.5), ("proposed", "all"), ("greedy", "all"),
+    ]  # fmt: skip
+    assert summary[1]["sim_mean"] == rows[1]["sim_makespan"] and math.isnan(summary[1]["sim_ci"])
+    assert exp.markdown_table(summary).count("\n") == 3
+    import matplotlib.pyplot as plt
+
+    fig = fig_experiment(summary[:2])
+    assert len(fig.axes) == 2 and fig.axes[0].lines
+    plt.close(fig)
+    with pytest.raises(ValueError, match="Sweep.complexity"):
+        exp.Sweep(complexity=(1.5,))

@@ -1,6 +1,7 @@
 """The 3-D experiment (paper Fig. Sim2Real_Res): makespan against task-graph complexity in the pybullet
 simulation for the proposed policy, HEFT and Greedy, and the gap between the simulated and the timeline's
-makespan, per method.
+makespan, per method (with the 2-D kinematic executor's makespan of the same plan beside it: the part of the
+gap that acceleration limits alone explain).
 
 Scenario ``s`` of the sweep is ``generate_scenario(default_rng(seed0 + s), N, M, C)`` at every complexity C:
 the UAV and task draws come before the DAG's, so one seed gives the same UAVs and tasks at every C and only
@@ -10,7 +11,6 @@ the task graph changes (a paired design). The proposed policy is a checkpoint's 
 from __future__ import annotations
 
 import csv
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,18 +21,19 @@ import numpy as np
 
 from dualgraph.app.sim3d.executor import SimConfig, run_plan
 from dualgraph.evaluation.stats import mean_ci
-from dualgraph.physics.control import ControlConfig
+from dualgraph.physics.control import ControlConfig, execute
 from dualgraph.physics.generator import generate_scenario
 from dualgraph.physics.timeline.simulate import simulate
 
 RUN_FIELDS = (
-    "complexity", "seed", "method", "n_edges", "timeline_makespan", "sim_makespan", "gap", "rel_gap",
+    "complexity", "seed", "method", "n_edges", "timeline_makespan", "kinematic_makespan", "sim_makespan",
+    "gap", "rel_gap",
     "completed", "reached", "all_targets_found", "faults", "min_separation", "n_relaxed", "n_frames",
     "detector_ms_per_frame", "decision_s", "wall_s",
 )  # fmt: skip
 SUMMARY_FIELDS = (
-    "method", "complexity", "n", "sim_mean", "sim_ci", "timeline_mean", "timeline_ci", "gap_mean", "gap_ci",
-    "rel_gap_mean", "n_completed", "n_faulty",
+    "method", "complexity", "n", "sim_mean", "sim_ci", "timeline_mean", "timeline_ci", "kinematic_mean",
+    "gap_mean", "gap_ci", "rel_gap_mean", "n_completed", "n_faulty",
 )  # fmt: skip
 
 
@@ -92,6 +93,7 @@ def run_sweep(
                 t_dec = time.perf_counter() - t0
                 out = simulate(sc, dec)
                 ex = run_plan(sc, dec, out, control, sim, sweep.frame_size)
+                kin = execute(sc, dec, out, dt=(control or ControlConfig()).dt, config=control)
                 gap = ex.makespan - out.makespan
                 n_fr = sum(ex.n_frames)
                 det = sum(sum(d.values()) for d in ex.detect_seconds)
@@ -102,6 +104,7 @@ def run_sweep(
                         "method": name,
                         "n_edges": len(sc.deps),
                         "timeline_makespan": out.makespan,
+                        "kinematic_makespan": kin.makespan,
                         "sim_makespan": ex.makespan,
                         "gap": gap,
                         "rel_gap": gap / out.makespan,
@@ -128,8 +131,9 @@ def run_sweep(
 
 
 def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (method, complexity): means and 95 % CI half-widths over the seeds (:data:`SUMMARY_FIELDS`), over
-    the runs that completed; then one row per method with ``complexity = "all"``."""
+    """Per (method, complexity): means and 95 % CI half-widths (NaN for one run) over the seeds
+    (:data:`SUMMARY_FIELDS`), over the runs that completed; then one row per method with
+    ``complexity = "all"``."""
     out = []
     methods = list(dict.fromkeys(r["method"] for r in rows))
     cells = [(m, c) for m in methods for c in dict.fromkeys(r["complexity"] for r in rows)]
@@ -139,18 +143,20 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         ok = [r for r in sel if r["completed"]]
         if not ok:
             continue
-        stats = {k: mean_ci([float(r[k]) for r in ok]) for k in ("sim_makespan", "timeline_makespan", "gap")}
+        keys = ("sim_makespan", "timeline_makespan", "kinematic_makespan", "gap")
+        stats = {k: mean_ci([float(r[k]) for r in ok]) for k in keys}
         out.append(
             {
                 "method": meth,
                 "complexity": c,
                 "n": len(ok),
                 "sim_mean": stats["sim_makespan"][0],
-                "sim_ci": _ci(stats["sim_makespan"][1]),
+                "sim_ci": stats["sim_makespan"][1],
                 "timeline_mean": stats["timeline_makespan"][0],
-                "timeline_ci": _ci(stats["timeline_makespan"][1]),
+                "timeline_ci": stats["timeline_makespan"][1],
+                "kinematic_mean": stats["kinematic_makespan"][0],
                 "gap_mean": stats["gap"][0],
-                "gap_ci": _ci(stats["gap"][1]),
+                "gap_ci": stats["gap"][1],
                 "rel_gap_mean": float(np.mean([r["rel_gap"] for r in ok])),
                 "n_completed": len(ok),
                 "n_faulty": sum(bool(r["faults"]) for r in sel),
@@ -159,8 +165,24 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _ci(x: float) -> float:
-    return 0.0 if not math.isfinite(x) else x
+def markdown_table(summary: Sequence[dict[str, Any]]) -> str:
+    """The per-method rows (``complexity == "all"``) of ``summary`` (dicts or ``summary.csv`` rows) as a
+    Markdown table: simulated and timeline makespan, their gap, completed runs and runs with faults."""
+    lines = [
+        "| method | 3-D sim (s) | timeline (s) | 2-D kinematic (s) | gap (s) | gap / timeline | completed "
+        "| faulty |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in summary:
+        if str(r["complexity"]) == "all":
+            keys = ("sim_mean", "timeline_mean", "kinematic_mean", "gap_mean", "gap_ci", "rel_gap_mean")
+            f = {k: float(r[k]) for k in keys}
+            lines.append(
+                f"| {r['method']} | {f['sim_mean']:.2f} | {f['timeline_mean']:.2f} | "
+                f"{f['kinematic_mean']:.2f} | {f['gap_mean']:.2f} ± {f['gap_ci']:.2f} | "
+                f"{100 * f['rel_gap_mean']:.0f} % | {r['n_completed']} | {r['n_faulty']} |"
+            )
+    return "\n".join(lines)
 
 
 def write_csv(path: str | Path, rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> None:

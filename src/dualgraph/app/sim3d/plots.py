@@ -75,8 +75,9 @@ def plot_gantt_3d(path: str, names: Sequence[str], out: Outcome, ex: Sim3dExecut
 
 
 def fig_experiment(summary: Sequence[dict[str, Any]]):
-    """Makespan in the 3-D simulation (solid) and on the timeline (dashed) against complexity per method, and
-    the gap simulation - timeline. ``summary``: rows of ``summary.csv``. Returns the figure."""
+    """Makespan in the 3-D simulation (solid), on the timeline (dashed) and in the 2-D kinematic executor
+    (dotted) against complexity per method, and the gap simulation - timeline. ``summary``: rows of
+    ``summary.csv``. Returns the figure."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
