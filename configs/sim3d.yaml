@@ -1,7 +1,8 @@
 # scripts/sim3d.py: the application case in a rigid-body engine (pybullet, headless, software renderer).
 # mode=run: text -> task graph -> decision -> 3-D flight with cameras and detection (one plan);
 # mode=experiment: makespan vs task-graph complexity for Proposed, HEFT and Greedy
-# (grid: configs/experiment/sim3d.yaml, bench.sim3d; `sweep.<key>=...` overrides it).
+# (grid: configs/experiment/sim3d.yaml, bench.sim3d; `+sweep.<key>=...` overrides it);
+# mode=plot: redraw the experiment's figure from results_dir/summary.csv.
 mode: run
 quick: false                # run: the 3-task quick_text (the CI scenario); experiment: 1 seed x 2 complexities
 text: >-

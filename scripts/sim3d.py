@@ -4,6 +4,7 @@
     python scripts/sim3d.py quick=true                      # the 5-UAV, 3-task CI scenario
     python scripts/sim3d.py checkpoint=checkpoints/default.pt "text='A at (10, 10); then B at (80, 70)'"
     python scripts/sim3d.py mode=experiment                 # makespan vs complexity, all methods
+    python scripts/sim3d.py mode=plot                       # redraw its figure from results/sim3d
 
 mode=run writes ``execution.json``, ``frames/`` (PNG), ``trajectories_3d.png`` and ``gantt.png`` into the
 Hydra run directory; mode=experiment writes ``runs.csv``, ``summary.csv`` and ``metadata.json`` into
@@ -96,6 +97,17 @@ def run(cfg: DictConfig) -> None:
     print(f"wrote execution.json, frames/, trajectories_3d.png, gantt.png to {run_dir}")
 
 
+def plot(cfg: DictConfig, summary: list | None = None) -> Path:
+    """Draw the experiment's figure from ``summary`` (default: ``results_dir``/summary.csv) to ``figure``."""
+    if summary is None:
+        summary = exp.read_csv(Path(to_absolute_path(cfg.results_dir)) / "summary.csv")
+    fig = fig_experiment([r for r in summary if str(r["complexity"]) != "all"])
+    fig_path = Path(to_absolute_path(cfg.figure))
+    fig_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(fig_path, dpi=120)
+    return fig_path
+
+
 def experiment(cfg: DictConfig) -> None:
     bench = OmegaConf.load(ROOT / "configs" / "experiment" / "sim3d.yaml").bench.sim3d
     grid = _plain(OmegaConf.merge(bench, cfg.sweep))
@@ -119,10 +131,7 @@ def experiment(cfg: DictConfig) -> None:
         "overrides": [a for a in sys.argv[1:] if not a.startswith(("hydra.", "results_dir=", "figure="))],
     }
     (out / "metadata.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
-    fig = fig_experiment([r for r in summary if r["complexity"] != "all"])
-    fig_path = Path(to_absolute_path(cfg.figure))
-    fig_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(fig_path, dpi=120)
+    fig_path = plot(cfg, summary)
     for r in summary:
         if r["complexity"] == "all":
             print(
@@ -141,8 +150,10 @@ def main(cfg: DictConfig) -> None:
         run(cfg)
     elif cfg.mode == "experiment":
         experiment(cfg)
+    elif cfg.mode == "plot":
+        print(f"wrote {plot(cfg)}")
     else:
-        raise SystemExit(f"mode: must be run or experiment, got {cfg.mode!r}")
+        raise SystemExit(f"mode: must be run, experiment or plot, got {cfg.mode!r}")
 
 
 if __name__ == "__main__":

@@ -92,6 +92,8 @@ def fig_experiment(summary: Sequence[dict[str, Any]]):
         axes[0].plot(
             c, [float(r["timeline_mean"]) for r in rows], "x--", color=col, label=f"{meth} (timeline)"
         )
+        kin = [float(r["kinematic_mean"]) for r in rows]
+        axes[0].plot(c, kin, ":", color=col, lw=1.2, label=f"{meth} (2-D kinematic)")
         gap, gci = (
             np.array([float(r["gap_mean"]) for r in rows]),
             np.array([float(r["gap_ci"]) for r in rows]),
@@ -101,7 +103,7 @@ def fig_experiment(summary: Sequence[dict[str, Any]]):
     axes[1].set(
         xlabel="task-graph complexity C", ylabel="sim - timeline (s)", title="(b) sim-vs-timeline gap"
     )
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=6, ncol=3, loc="upper left")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     return fig
