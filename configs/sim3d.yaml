@@ -6,9 +6,9 @@
 mode: run
 quick: false                # run: the 3-task quick_text (the CI scenario); experiment: 1 seed x 2 complexities
 text: >-
-  survey A at (20, 30) radius 5; then analyse B at (50, 60); C at (10, 80) after A and B;
+  survey A at (20, 30) radius 5; analyse B at (80, 40); C at (50, 70) after A and B;
   D at (70, 20) data 12 deadline 40
-quick_text: "survey A at (20, 30) radius 5; then analyse B at (50, 60); C at (10, 80) after A and B"
+quick_text: "survey A at (20, 30) radius 5; analyse B at (80, 40); C at (50, 70) after A and B"
 
 # Language model (OpenAI-compatible chat completions). base_url null: the offline controlled-phrasing parser.
 llm:

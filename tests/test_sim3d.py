@@ -84,12 +84,11 @@ def test_rendered_target_maps_back_to_its_ground_position():
 
 # ---------------------------------------------------------------------------------------------- flights
 def _quick_plan():
-    """The quick scenario of configs/sim3d.yaml: 5 UAVs on a take-off line, 3 tasks, Greedy."""
+    """The quick scenario of configs/sim3d.yaml: 5 UAVs on a take-off line, 3 tasks (A, B in parallel, then
+    C), Greedy: two UAVs fly."""
     from dualgraph.baselines import make_method
 
-    graph = parse_text(
-        "survey A at (20, 30) radius 5; then analyse B at (50, 60); C at (10, 80) after A and B"
-    )
+    graph = parse_text("survey A at (20, 30) radius 5; analyse B at (80, 40); C at (50, 70) after A and B")
     sc = build_scenario(graph, n_uavs=5, rng=np.random.default_rng(0), formation="line", spacing=10.0)
     dec = make_method("greedy").decide(sc)
     return sc, dec, simulate(sc, dec)
@@ -126,6 +125,7 @@ def _check_flight(sc, dec, out, ex):
 
 def test_quick_plan_flies_senses_and_detects(tmp_path):
     sc, dec, out = _quick_plan()
+    assert sorted(set(dec.assign)) == [2, 4]  # two sensing UAVs, A and B in parallel
     ex = run_plan(sc, dec, out, frames_dir=tmp_path)
     _check_flight(sc, dec, out, ex)
     pngs = sorted(tmp_path.glob("*.png"))

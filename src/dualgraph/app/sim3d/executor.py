@@ -262,55 +262,49 @@ def run_plan(
     if n_sub < 1 or abs(n_sub - cfg.dt * sim.hz) > 1e-6:
         raise ValueError(f"control.dt: must be a whole number of physics steps (1/{sim.hz} s), got {cfg.dt}")
     detector = detector or ColourDetector()
-    wall0 = time.perf_counter()
-    n, m_count = scenario.n_uavs, scenario.n_tasks
-    ua, ta = scenario.uav_array, scenario.task_array
-    a_max, v_max = ua[:, UavCol.A_MAX].copy(), ua[:, UavCol.V_MAX].copy()
-    t_max = 3.0 * outcome.makespan + 120.0 if sim.t_max is None else sim.t_max
-    plan = [
-        sorted((m for m in range(m_count) if decision.assign[m] == i), key=lambda m: (outcome.start[m], m))
-        for i in range(n)
-    ]
-    regions = [
-        (float(ta[m, TaskCol.X]), float(ta[m, TaskCol.Y]), float(ta[m, TaskCol.RADIUS]))
-        for m in range(m_count)
-    ]
-    n_frames = frame_counts(scenario, frame_size)
-    frame_ranges = tuple(assign_frames(n_frames[m], decision.split[m]) for m in range(m_count))
     out_dir = None if frames_dir is None else Path(frames_dir)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-
-    world = World(ua[:, 0:2], regions, sim.quad, sim.camera, sim.hz, sim.target_size, sim.target_height)
+    ta = scenario.task_array
+    regions = [
+        (float(ta[m, TaskCol.X]), float(ta[m, TaskCol.Y]), float(ta[m, TaskCol.RADIUS]))
+        for m in range(scenario.n_tasks)
+    ]
+    wall0 = time.perf_counter()
+    world = World(
+        scenario.uav_array[:, 0:2], regions, sim.quad, sim.camera, sim.hz, sim.target_size, sim.target_height
+    )
     try:
-        return _fly(
-            world, scenario, decision, outcome, cfg, sim, plan, n_sub, t_max, n_frames, frame_ranges,
-            detector, out_dir, wall0, a_max, v_max,
-        )  # fmt: skip
+        return _fly(world, scenario, decision, outcome, cfg, sim, frame_size, detector, out_dir, wall0)
     finally:
         world.close()
 
 
 def _fly(
-    world,
-    scenario,
-    decision,
-    outcome,
-    cfg,
-    sim,
-    plan,
-    n_sub,
-    t_max,
-    n_frames,
-    frame_ranges,
-    detector,
-    out_dir,
-    wall0,
-    a_max,
-    v_max,
-):
+    world: World,
+    scenario: Scenario,
+    decision: Decision,
+    outcome: Outcome,
+    cfg: ControlConfig,
+    sim: SimConfig,
+    frame_size: float,
+    detector: Detector,
+    out_dir: Path | None,
+    wall0: float,
+) -> Sim3dExecution:
+    """The flight of :func:`run_plan` in ``world`` (closed by the caller): the control loop at ``cfg.dt``,
+    the inner loops and frame rendering at ``sim.hz``, detection at each sensing completion."""
     n, m_count = scenario.n_uavs, scenario.n_tasks
     ua, ta = scenario.uav_array, scenario.task_array
+    a_max, v_max = ua[:, UavCol.A_MAX].copy(), ua[:, UavCol.V_MAX].copy()
+    n_sub = round(cfg.dt * sim.hz)
+    t_max = 3.0 * outcome.makespan + 120.0 if sim.t_max is None else sim.t_max
+    plan = [
+        sorted((m for m in range(m_count) if decision.assign[m] == i), key=lambda m: (outcome.start[m], m))
+        for i in range(n)
+    ]
+    n_frames = frame_counts(scenario, frame_size)
+    frame_ranges = tuple(assign_frames(n_frames[m], decision.split[m]) for m in range(m_count))
     nan = math.nan
     start, arrive, sen_done = ([nan] * m_count for _ in range(3))
     compute = Timeline(scenario)
@@ -321,7 +315,7 @@ def _fly(
     nxt = [0] * n
     climbed = [False] * n
     landing, landed = False, [False] * n
-    z_ref, vz_ref = p[:, 2].copy(), np.zeros(n)
+    z_ref = p[:, 2].copy()
     z_goal = np.full(n, sim.cruise_altitude)
     ground_z = sim.quad.size[2]
     u_h = np.zeros((n, 2))
@@ -412,8 +406,7 @@ def _fly(
             relaxed += r
         ref.advance(p[:, :2], p_ref, cfg.dt, cfg.lag)
         ts.append(t), ps.append(p.copy()), vs.append(v.copy())
-        for _ in range(n_sub):  # the inner loops at the physics rate
-            t_phys = world_time = k_ctrl * cfg.dt + _ * dt_phys
+        for sub in range(n_sub):  # the inner loops at the physics rate
             step = np.clip(z_goal - z_ref, -sim.climb_speed * dt_phys, sim.climb_speed * dt_phys)
             z_ref += step
             vz_ref = step / dt_phys
@@ -426,7 +419,7 @@ def _fly(
             world.actuate(p, rot, f, tau_z)
             world.step()
             p, v, rot, w_b = world.state()
-            t_phys = world_time + dt_phys
+            t_phys = k_ctrl * cfg.dt + (sub + 1) * dt_phys  # time after this physics step
             for i in range(n):
                 m = current[i]
                 if m is not None and not math.isnan(arrive[m]):  # frames evenly over the sensing time
