@@ -9,6 +9,7 @@ text: >-
   survey A at (20, 30) radius 5; analyse B at (80, 40); C at (50, 70) after A and B;
   D at (70, 20) data 12 deadline 40
 quick_text: "survey A at (20, 30) radius 5; analyse B at (80, 40); C at (50, 70) after A and B"
+graph: null                 # a task-graph JSON file (as `python -m dualgraph nl2graph` prints); overrides text
 
 # Language model (OpenAI-compatible chat completions). base_url null: the offline controlled-phrasing parser.
 llm:

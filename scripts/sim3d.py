@@ -3,6 +3,7 @@
     python scripts/sim3d.py                                 # the example text, Greedy, frames saved
     python scripts/sim3d.py quick=true                      # the 5-UAV, 3-task CI scenario
     python scripts/sim3d.py checkpoint=checkpoints/default.pt "text='A at (10, 10); then B at (80, 70)'"
+    python scripts/sim3d.py graph=graph.json                # a task-graph file instead of text
     python scripts/sim3d.py mode=experiment                 # makespan vs complexity, all methods
     python scripts/sim3d.py mode=plot                       # redraw its figure from results/sim3d
 
@@ -33,7 +34,7 @@ from dualgraph.app.sim3d import ColourDetector, SimConfig, run_plan  # noqa: E40
 from dualgraph.app.sim3d import experiment as exp  # noqa: E402
 from dualgraph.app.sim3d.plots import fig_experiment, plot_gantt_3d, plot_trajectories_3d  # noqa: E402
 from dualgraph.experiments.application import decide  # noqa: E402
-from dualgraph.language import build_scenario, text_to_graph  # noqa: E402
+from dualgraph.language import TaskGraph, build_scenario, text_to_graph  # noqa: E402
 from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,8 +45,11 @@ def _plain(node) -> dict:
 
 
 def run(cfg: DictConfig) -> None:
-    client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
-    graph = text_to_graph(cfg.quick_text if cfg.quick else cfg.text, client)
+    if cfg.graph is not None:  # a task-graph JSON file (the schema of `python -m dualgraph nl2graph`)
+        graph = TaskGraph.from_dict(json.loads(Path(to_absolute_path(cfg.graph)).read_text(encoding="utf-8")))
+    else:
+        client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
+        graph = text_to_graph(cfg.quick_text if cfg.quick else cfg.text, client)
     sc = build_scenario(
         graph,
         n_uavs=cfg.scenario.n_uavs,
@@ -94,7 +98,8 @@ def run(cfg: DictConfig) -> None:
         f"{model_ms:.0f} ms/frame; wall {ex.wall_seconds:.1f} s "
         f"(render {ex.render_seconds:.2f} s)"
     )
-    print(f"wrote execution.json, frames/, trajectories_3d.png, gantt.png to {run_dir}")
+    frames = "frames/, " if cfg.save_frames else ""
+    print(f"wrote execution.json, {frames}trajectories_3d.png, gantt.png to {run_dir}")
 
 
 def plot(cfg: DictConfig, summary: list | None = None) -> Path:
