@@ -6,6 +6,7 @@ plan's split gives to each computing UAV.
 - :mod:`~dualgraph.app.sim3d.world`: the pybullet scene (ground, regions, targets, bodies, cameras).
 - :mod:`~dualgraph.app.sim3d.quadrotor`: rigid-body constants, attitude controller, rotor mixer.
 - :mod:`~dualgraph.app.sim3d.executor`: :func:`run_plan` (the flight, frames, detections, faults).
+- :mod:`~dualgraph.app.sim3d.records`: :class:`SimConfig`, :class:`Detection`, :class:`Sim3dExecution`.
 - :mod:`~dualgraph.app.sim3d.detect`: the :class:`Detector` interface and :class:`ColourDetector`.
 - :mod:`~dualgraph.app.sim3d.experiment`: makespan vs task-graph complexity per method (``scripts/sim3d.py``).
 - :mod:`~dualgraph.app.sim3d.plots`: 3-D trajectories, Gantt chart, the experiment's figure.
@@ -14,8 +15,9 @@ plan's split gives to each computing UAV.
 from __future__ import annotations
 
 from dualgraph.app.sim3d.detect import Blob, ColourDetector, Detector
-from dualgraph.app.sim3d.executor import Detection, Sim3dExecution, SimConfig, run_plan
+from dualgraph.app.sim3d.executor import run_plan
 from dualgraph.app.sim3d.quadrotor import QuadParams, rotor_thrusts
+from dualgraph.app.sim3d.records import Detection, Sim3dExecution, SimConfig
 from dualgraph.app.sim3d.world import Camera, Target, World
 
 __all__ = [

@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from dualgraph.app.sim3d.executor import SimConfig, run_plan
+from dualgraph.app.sim3d.executor import run_plan
+from dualgraph.app.sim3d.records import SimConfig
 from dualgraph.evaluation.stats import mean_ci
 from dualgraph.physics.control import ControlConfig, execute
 from dualgraph.physics.generator import generate_scenario

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from dualgraph.app.sim3d.executor import Sim3dExecution
+    from dualgraph.app.sim3d.records import Sim3dExecution
     from dualgraph.physics.scenario import Scenario
     from dualgraph.physics.timeline import Outcome
 
