@@ -1,5 +1,5 @@
-"""Gymnasium environment (DESIGN.md §5); ``import dualgraph.env`` registers
-``dualgraph/UAVTaskAllocation-v0``.
+"""Gymnasium environment (DESIGN.md §5), id ``dualgraph/UAVTaskAllocation-v0``: registered by ``import
+dualgraph`` already (lazily, when gymnasium is imported) and again, idempotently, by ``import dualgraph.env``.
 
 The only layer above the physical model that imports gymnasium.
 """

@@ -7,7 +7,14 @@ import torch
 
 from dualgraph.baselines import Method
 from dualgraph.env.observation import build_observation, obs_static
-from dualgraph.nn.policy import Actions, DualGraphPolicy, obs_to_batch, resolve_device
+from dualgraph.nn.policy import (
+    INFERENCE_THREADS,
+    Actions,
+    DualGraphPolicy,
+    obs_to_batch,
+    resolve_device,
+    torch_threads,
+)
 from dualgraph.physics.decision import Decision, pending_loads
 from dualgraph.physics.objective import DEFAULT_WEIGHTS
 from dualgraph.physics.scenario import Scenario
@@ -57,6 +64,9 @@ class PolicyMethod(Method):
             current state, held fixed; the best ``omega1 N_succ - omega2 T_total`` wins, ties to the first).
         seed: seed of the sampling generator (re-seeded per episode by :meth:`reset`).
         device: ``"auto"`` | ``"cpu"`` | ``"cuda"`` for the network (None: where the policy already is).
+        threads: torch intra-op threads while deciding (default :data:`~dualgraph.nn.policy.INFERENCE_THREADS`
+            = 1, fastest for these small graphs and robust on a busy machine; restored after each decision);
+            None leaves torch's setting (``torch.set_num_threads``) alone.
     """
 
     def __init__(
@@ -69,13 +79,16 @@ class PolicyMethod(Method):
         name: str = "policy",
         omega: tuple[float, float] = (DEFAULT_WEIGHTS.success, DEFAULT_WEIGHTS.time),
         device: str | None = None,
+        threads: int | None = INFERENCE_THREADS,
     ):
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+            raise ValueError(f"threads: must be a positive int or None, got {threads!r}")
         if selector not in ("predictor", "simulator"):
             raise ValueError(f"selector: must be 'predictor' or 'simulator', got {selector!r}")
         if device is not None:
             policy = policy.to(resolve_device(device))
         self.policy, self.mode, self.k, self.selector, self.name = policy.eval(), mode, k, selector, name
-        self.omega = omega
+        self.omega, self.threads = omega, threads
         self.gen = torch.Generator().manual_seed(seed)
 
     @classmethod
@@ -87,6 +100,10 @@ class PolicyMethod(Method):
             self.gen.manual_seed(int(seed))
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        with torch_threads(self.threads):
+            return self._decide(scenario, timeline)
+
+    def _decide(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         tl = timeline if timeline is not None else Timeline(scenario)
         st = obs_static(scenario, scenario.n_tasks, max(scenario.n_uavs, 2))
         obs = build_observation(st, tl)

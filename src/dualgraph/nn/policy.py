@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -55,6 +57,31 @@ N_PAIR = {"paper": 3, "heft": len(PAIR_FEATURES)}  # pair columns the assignment
 
 
 DEVICES = ("auto", "cpu", "cuda")
+
+INFERENCE_THREADS = 1
+"""Torch intra-op threads for one decision (:meth:`DualGraphPolicy.act_env`, ``PolicyMethod``): the graphs
+are tiny, so one thread is fastest, and on a busy machine torch's default (one thread per core) is many
+times slower (spinning workers wait for each other). ``threads=None`` keeps ``torch.set_num_threads``'s."""
+
+
+@contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block with ``n`` torch intra-op threads and restore the previous count after it (``None``:
+    leave the setting alone)."""
+    if n is None:
+        yield
+        return
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"threads: must be a positive int or None, got {n!r}")
+    old = torch.get_num_threads()
+    if old == n:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -301,6 +328,40 @@ class DualGraphPolicy(nn.Module):
         return self.predictor(enc, g, act.assign, act.adj, act.split)
 
     # ------------------------------------------------------------------ public API
+    def forward(self, obs: dict[str, Any], **kw: Any) -> dict[str, np.ndarray] | list[dict[str, np.ndarray]]:
+        """``policy(obs)`` is :meth:`act_env`: the env action for an env observation (greedy, K = 1, one
+        torch thread by default). For log-probs, values and candidates use :meth:`act`; for training,
+        :meth:`evaluate_actions`."""
+        return self.act_env(obs, **kw)
+
+    def act_env(
+        self,
+        obs: dict[str, Any],
+        mode: str = "greedy",
+        k: int = 1,
+        generator: torch.Generator | None = None,
+        threads: int | None = INFERENCE_THREADS,
+    ) -> dict[str, np.ndarray] | list[dict[str, np.ndarray]]:
+        """The action ``env.step`` takes, from the observation the env returned::
+
+            obs, _ = env.reset(seed=0)
+            obs, reward, terminated, truncated, info = env.step(policy.act_env(obs))
+
+        Defaults as the evaluation harness: the greedy decision (argmax Y, links with p > 1/2, the Dirichlet
+        mean X), K = 1, so it is deterministic. ``mode`` / ``k`` / ``generator`` are those of :meth:`act`
+        (e.g. ``mode="sample", k=4`` is the paper's best-of-K); ``threads`` the torch threads for the call
+        (:data:`INFERENCE_THREADS`; restored after).
+
+        Returns:
+            one action dict (``assign [M]`` int64, ``topology [P]`` int8 bits over ``np.triu_indices(N, 1)``,
+            ``split [M, N]`` float32) for a single observation; a list of them for a batched one.
+        """
+        single = not isinstance(obs, GraphBatch) and np.asarray(obs["task_features"]).ndim == 2
+        with torch_threads(threads):
+            actions, _ = self.act(obs, mode=mode, k=k, generator=generator)
+        out = actions.to_env()
+        return out[0] if single else out
+
     @torch.no_grad()
     def act(
         self,
@@ -309,7 +370,9 @@ class DualGraphPolicy(nn.Module):
         k: int = 4,
         generator: torch.Generator | None = None,
     ) -> tuple[Actions, dict[str, Tensor]]:
-        """Decide for a (batched) observation.
+        """Decide for a (batched) observation, as a batch of :class:`Actions` (for an env action call
+        :meth:`act_env`, or ``actions.to_env()[0]``). Training code calls this: it samples, K = 4 by default,
+        and leaves torch's thread count alone.
 
         Args:
             obs: env observation dict (single or batched).
