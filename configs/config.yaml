@@ -22,6 +22,9 @@ progress: true
 device: auto          # auto | cpu | cuda: networks for training and evaluation (auto: CUDA if available)
 torch_threads: 1     # tiny tensors: one thread is fastest and robust to a busy machine
 
+# The final evaluation grid: N = env.n_uavs, M = eval.n_tasks x C = eval.complexity. It does NOT follow an
+# env.n_tasks / env.complexity override (so runs stay comparable on the same test cells); train.py logs the
+# grid and warns when it does not cover the training range: set eval.n_tasks=[...] to move it.
 eval:
   n_seeds: 20         # test seeds per (n_tasks, complexity) cell, from dualgraph.evaluation.eval_seeds
   n_tasks: [2, 4, 6]

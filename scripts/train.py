@@ -1,17 +1,24 @@
 """Train the dual-graph policy in three stages, then evaluate it against the baselines on the test seeds.
 
-    python scripts/train.py                       # default budget (<= 15 min on 2 cores)
-    python scripts/train.py train=quick           # smoke test (< 2 min)
+    python scripts/train.py                       # default budget (18 min on 2 cores, measured)
+    python scripts/train.py train=quick           # smoke test (24 s on 2 cores, measured)
     python scripts/train.py model=gnn split=mean  # ablations are config choices
     python scripts/train.py resume=outputs/.../checkpoint.pt
 
-Logs go to TensorBoard in the Hydra run directory; checkpoints are ``checkpoint.pt`` (latest) and
+It logs (``logging``: the console and Hydra's ``train.log``) the run directory and the evaluation grid at the
+start, the stage-3 model selection, and the evaluation table at the end. The final evaluation uses the
+``eval`` group (M = ``eval.n_tasks``, C = ``eval.complexity``, N = ``env.n_uavs``); it does not follow an
+``env.n_tasks`` / ``env.complexity`` override, and the script says so when they differ. Resuming a run whose
+stages are all done trains nothing and says so (the checkpoint's weights are then evaluated).
+
+Scalars go to TensorBoard in the Hydra run directory; checkpoints are ``checkpoint.pt`` (latest) and
 ``final.pt`` there, and ``save_to=DIR`` also writes ``DIR/<name>.pt`` with its config and evaluation table.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import sys
@@ -22,6 +29,8 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger("train")
 
 
 def hparam_table(cfg: dict) -> str:
@@ -37,6 +46,56 @@ def hparam_table(cfg: dict) -> str:
 
     walk("", cfg)
     return "|param|value|\n|-|-|\n" + "\n".join(f"|{k}|{v}|" for k, v in flat)
+
+
+def _span(v) -> tuple[float, float]:
+    """``(low, high)`` of a config value that is a number or a ``[low, high]`` range."""
+    if isinstance(v, (int, float)):
+        return float(v), float(v)
+    vals = [float(x) for x in v]
+    return min(vals), max(vals)
+
+
+def grid_notes(cfg: DictConfig) -> list[str]:
+    """Where the final evaluation grid does not follow the training distribution (``env.n_tasks``,
+    ``env.complexity``): one sentence each, empty when the grid lies inside it and reaches its largest M."""
+    notes = []
+    m_lo, m_hi = _span(cfg.env.n_tasks)
+    ms = [int(m) for m in cfg.eval.n_tasks]
+    if min(ms) < m_lo or max(ms) > m_hi or max(ms) < m_hi:
+        notes.append(
+            f"the evaluation grid's M = {ms} (eval.n_tasks) does not follow env.n_tasks = "
+            f"{list(cfg.env.n_tasks) if not isinstance(cfg.env.n_tasks, int) else cfg.env.n_tasks}; "
+            f"set eval.n_tasks to evaluate on other sizes"
+        )
+    c_lo, c_hi = _span(cfg.env.complexity)
+    cs = [float(c) for c in cfg.eval.complexity]
+    if min(cs) < c_lo - 1e-9 or max(cs) > c_hi + 1e-9:
+        notes.append(
+            f"the evaluation grid's C = {cs} (eval.complexity) lies outside env.complexity = "
+            f"{[c_lo, c_hi]}; set eval.complexity to change it"
+        )
+    return notes
+
+
+def grid_text(cfg: DictConfig) -> str:
+    """The final evaluation grid in one line."""
+    n_cells = len(cfg.eval.n_tasks) * len(cfg.eval.complexity)
+    return (
+        f"evaluation grid: N = {cfg.env.n_uavs}, M = {list(cfg.eval.n_tasks)}, "
+        f"C = {list(cfg.eval.complexity)}, "
+        f"{cfg.eval.n_seeds} test seeds per cell ({n_cells * cfg.eval.n_seeds} episodes per method); policy "
+        f"{cfg.eval.mode} K = {cfg.eval.k} against {list(cfg.eval.baselines)}"
+    )
+
+
+def stages_left(trainer) -> list[str]:
+    """The stages ``trainer.run()`` will train (a resumed checkpoint's finished stages are skipped)."""
+    from dualgraph.rl.stages import STAGES
+
+    tc = trainer.tc
+    todo = [s for s in STAGES if s not in trainer.done_stages]
+    return [s for s in todo if s != "imitate" or tc.imitation_episodes > 0]
 
 
 def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> str:
@@ -75,6 +134,13 @@ def main(cfg: DictConfig) -> None:
 
     torch.set_num_threads(cfg.torch_threads)
     out_dir = HydraConfig.get().runtime.output_dir
+    log.info("run directory %s (TensorBoard logs, checkpoints, evaluation, train.log)", out_dir)
+    log.info(grid_text(cfg))
+    for note in grid_notes(cfg):
+        log.warning(note)
+    if cfg.resume is not None and not os.path.isfile(str(cfg.resume)):
+        print(f"error: resume: {cfg.resume}: no such checkpoint file", file=sys.stderr)
+        sys.exit(2)
     plain = OmegaConf.to_container(cfg, resolve=True)
     writer = SummaryWriter(out_dir)
     writer.add_text("hyperparameters", hparam_table(plain))
@@ -82,21 +148,43 @@ def main(cfg: DictConfig) -> None:
     train_cfg = instantiate(cfg.train, seed=cfg.seed, out_dir=out_dir, env=env)
     train_cfg.final_split, train_cfg.final_topology = cfg.split, cfg.topology
     train_cfg.device = cfg.get("device", "cpu")
-    print(f"recipe {cfg.get('recipe_name', 'paper')}; run directory {out_dir}", flush=True)
+    log.info("recipe %s, budget %s, seed %s", cfg.get("recipe_name", "paper"), _budget(), cfg.seed)
     policy_cfg = instantiate(cfg.model)
     ppo_cfg = instantiate(cfg.algo)
     t0 = time.perf_counter()
-    trainer = Trainer(
-        train_cfg, policy_cfg, ppo_cfg, log=writer.add_scalar, resume=cfg.resume, progress=cfg.progress
-    )
+    try:
+        trainer = Trainer(
+            train_cfg, policy_cfg, ppo_cfg, log=writer.add_scalar, resume=cfg.resume, progress=cfg.progress
+        )
+    except Exception as exc:  # a checkpoint that does not load: one line, not a traceback
+        if cfg.resume is None:
+            raise
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+        print(f"error: resume: {cfg.resume}: cannot load the checkpoint ({reason})", file=sys.stderr)
+        sys.exit(2)
+    todo = stages_left(trainer)
+    if cfg.resume is not None:
+        done = ", ".join(trainer.done_stages) or "none"
+        if todo:
+            log.info("resuming %s: finished stages %s; training %s", cfg.resume, done, ", ".join(todo))
+        else:
+            log.warning(
+                "resuming %s: every stage is finished (%s), so this run trains nothing; it evaluates the "
+                "checkpoint's weights (finished stages are not extended by a larger budget)",
+                cfg.resume,
+                done,
+            )
+    else:
+        log.info("stages: %s", ", ".join(todo))
     policy = trainer.run()
     train_s = time.perf_counter() - t0
+    log.info(selection_text(trainer))
     final = trainer.save("final", os.path.join(out_dir, "final.pt"))
     table = evaluate_policy(policy, cfg, out_dir)
     writer.add_text("evaluation", table.replace("\n", "  \n"))
     writer.close()
     summary = f"training wall time {train_s:.0f} s (all stages)\n{table}"
-    print(summary)
+    log.info("%s\n%s", grid_text(cfg), summary)
     with open(os.path.join(out_dir, "evaluation.txt"), "w") as fh:
         fh.write(summary + "\n")
     if cfg.save_to:
@@ -110,7 +198,39 @@ def main(cfg: DictConfig) -> None:
         shutil.copy(
             os.path.join(out_dir, "evaluation.csv"), os.path.join(cfg.save_to, f"{name}_evaluation.csv")
         )
-    json.dump({"train_seconds": train_s}, open(os.path.join(out_dir, "timing.json"), "w"))
+    with open(os.path.join(out_dir, "timing.json"), "w") as fh:
+        json.dump({"train_seconds": train_s}, fh)
+    log.info(
+        "final checkpoint %s%s",
+        final,
+        f" (copied to {os.path.join(cfg.save_to, cfg.get('save_name', 'default') + '.pt')})"
+        if cfg.save_to
+        else "",
+    )
+
+
+def _budget() -> str:
+    """The chosen ``train`` group option (``default``, ``quick``, ...)."""
+    try:
+        return str(HydraConfig.get().runtime.choices.get("train", "?"))
+    except Exception:  # outside a Hydra run
+        return "?"
+
+
+def selection_text(trainer) -> str:
+    """Which weights stage 3 kept (its model selection on validation seeds), in one line."""
+    sel = trainer.selection
+    if sel is not None:
+        return (
+            f"stage 3 kept {sel['selected']} (validation reward {sel['validation_reward']:.4f}, best of "
+            f"{len(sel['candidates'])} scored); saved as final.pt"
+        )
+    tc = trainer.tc
+    if "joint_rl" not in trainer.done_stages or tc.joint_updates <= 0:
+        return "no stage-3 updates: final.pt holds the weights of the last stage that ran"
+    if tc.validate_seeds <= 0:
+        return "stage 3 had no model selection (validate_seeds = 0): final.pt holds the last update's weights"
+    return "stage 3 finished in the resumed checkpoint: final.pt holds the checkpoint's weights"
 
 
 if __name__ == "__main__":

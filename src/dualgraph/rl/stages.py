@@ -13,6 +13,7 @@ The paper's three stages (Sec. IV-A-1), preceded by an optional imitation stage 
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -30,6 +31,8 @@ from dualgraph.rl.checkpoint import load_checkpoint, restore, save_checkpoint
 from dualgraph.rl.ppo import PPO, PPOConfig
 
 STAGES = ("imitate", "pretrain", "assign_rl", "joint_rl")
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -132,6 +135,7 @@ class Trainer:
         # training scenarios come from env seeds in [0, TRAIN_SEED_LIMIT); test seeds start above it
         self.ppo.reset(seed=int(self.np_rng.integers(TRAIN_SEED_LIMIT - ppo_cfg.n_envs)))
         self.history: dict[str, list] = {s: [] for s in STAGES}
+        self.selection: dict[str, Any] | None = None  # stage 3's model selection, once it ran (see rl())
 
     @property
     def checkpoint_path(self) -> str:
@@ -265,10 +269,15 @@ class Trainer:
         left = updates - self.updates_done.get(stage, 0)
         select = stage == "joint_rl" and self.tc.validate_seeds > 0
         best = (-np.inf, None)
+        best_at = "-"
+        scores: list[tuple[str, float]] = []
         if select and self.tc.select_initial and left > 0:
             score = self.validate()
             self.log(f"{stage}/charts/validation_reward", score, self.step)
             best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
+            best_at = f"the weights stage 3 started from (update {self.updates_done.get(stage, 0)})"
+            scores.append((best_at, score))
+            log.info("stage 3 model selection: %s, validation reward %.4f", best_at, score)
         while left > 0:
             chunk = min(left, self.tc.checkpoint_every)
             hist += self.ppo.train(
@@ -280,12 +289,23 @@ class Trainer:
             if select:
                 score = self.validate()
                 self.log(f"{stage}/charts/validation_reward", score, self.step)
+                at = f"update {self.updates_done[stage]} of {updates} (step {self.step})"
+                scores.append((at, score))
+                log.info("stage 3 model selection: %s, validation reward %.4f", at, score)
                 if score > best[0]:
                     best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
+                    best_at = at
             self.save(stage)
         if select and best[1] is not None:
             self.policy.load_state_dict(best[1])
             self.log(f"{stage}/charts/selected_validation_reward", best[0], self.step)
+            self.selection = {"selected": best_at, "validation_reward": best[0], "candidates": scores}
+            log.info(
+                "stage 3 model selection kept %s (validation reward %.4f, best of %d)",
+                best_at,
+                best[0],
+                len(scores),
+            )
         bar.close()
         return hist
 
