@@ -4,7 +4,13 @@ Prints medians of repeats, and ratios against references measured in the same ru
 - the simulator against the plain heapq event loop of ``dualgraph.physics.timeline.reference``;
 - ``kkt`` against ``sca`` (and ``exact``) per allocation.
 
-Usage: ``python scripts/bench_core.py [--quick]``.
+Usage::
+
+    python scripts/bench_core.py           # the README's tables: about 4 min on one core
+    python scripts/bench_core.py --quick   # 3 repeats instead of 7, growth rows N, M = (5, 6), (20, 50) only
+
+The growth row N = 50, M = 100 takes most of the default run (``sca``: ~40 s per call, 2 calls); progress
+(section, row, elapsed seconds) goes to stderr, the tables to stdout.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -58,11 +65,25 @@ def per_call_us(fn, items, repeats: int, min_time: float = 0.2) -> float:
     return statistics.median(ts)
 
 
+_T0 = time.perf_counter()
+
+
+def progress(msg: str) -> None:
+    """One progress line on stderr with the seconds since the start."""
+    print(f"[bench_core {time.perf_counter() - _T0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="3 repeats instead of 7 and growth rows (5, 6), (20, 50) only (default run: about 4 min)",
+    )
     args = ap.parse_args()
     reps = 3 if args.quick else 7
+    sys.stdout.reconfigure(line_buffering=True)  # tables appear as they are measured, also in a pipe
+    progress("quick run (about 30 s)" if args.quick else "full run (about 4 min; --quick for a short one)")
 
     print("== Timeline, N = 5, M = 6 (50 scenarios, mean split over all candidate links; µs per episode)")
     cs = cases(5, 6, 50)
@@ -74,6 +95,7 @@ def main() -> None:
     print(f"{'simulate(...) with validation':<40}{t_checked:>12.1f}{t_ref / t_checked:>15.2f}x")
     print(f"{'plain heapq event loop (reference)':<40}{t_ref:>12.1f}{1.0:>15.2f}x")
 
+    progress("timeline done; allocation kkt / exact / sca")
     print("\n== Allocation per decision, N = 5, M = 6 (µs per call)")
     small = cs[:10]
     t_kkt = per_call_us(lambda s, d, r: allocate(s, d, "kkt"), small, reps)
@@ -87,6 +109,8 @@ def main() -> None:
     sizes = [(5, 6), (10, 20), (20, 50), (50, 100)] if not args.quick else [(5, 6), (20, 50)]
     print(f"{'N':>4}{'M':>5}{'simulate':>12}{'heapq ref':>12}{'kkt':>12}{'exact':>12}{'sca':>14}")
     for n, m in sizes:
+        slow = " (sca alone ~80 s at this size)" if n * m >= 5000 else ""
+        progress(f"growth row N = {n}, M = {m}{slow}")
         cs = cases(n, m, 5, seed=n * 1000 + m)
         ts = per_call_us(lambda s, d, r: simulate(s, d, rates=r, validate=False), cs, reps)
         tr = per_call_us(simulate_reference, cs, reps)
@@ -94,6 +118,7 @@ def main() -> None:
         te = per_call_us(lambda s, d, r: allocate(s, d, "exact"), cs[:2], 1, min_time=0.0)
         tsca = per_call_us(lambda s, d, r: allocate(s, d, "sca"), cs[:2], 1, min_time=0.0)
         print(f"{n:>4}{m:>5}{ts:>12.1f}{tr:>12.1f}{tk:>12.1f}{te:>12.0f}{tsca:>14.0f}")
+    progress("done")
 
 
 if __name__ == "__main__":

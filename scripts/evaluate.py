@@ -7,14 +7,20 @@ The grid is M = 1..6 x complexity {0.05, 0.35, 0.65, 0.95} x ``--seeds-per-cell`
 ``dualgraph.evaluation.eval_seeds``, disjoint from training seeds), N = 5, with reconfiguration. Prints
 mean ± 95 % CI of makespan and completed tasks per method, the paired differences to Greedy, HEFT and HEFT
 on all links (same scenarios), and the mean relative gap to the reference oracle (``oracle``: every Y under
-all candidate links and the aware split). Writes every episode to ``--out`` (CSV; default a new file under
-``outputs/evaluate/``, so committed tables are never overwritten unless asked) and says where.
+all candidate links and the aware split).
+
+Output: every episode as CSV plus the printed table. By default both go into a new run folder
+``outputs/evaluate/<date>/<time>/`` (``quality.csv``, ``table.txt``); ``--out FILE.csv`` writes the CSV
+(and ``FILE.txt``) there instead, and refuses an existing file unless ``--overwrite`` is given, so the
+committed ``results/quality.csv`` is never replaced by accident. The script prints where it writes, first.
+Bad arguments (a missing or unloadable checkpoint, an unwritable ``--out``) exit with code 2 and one line.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -29,7 +35,72 @@ from dualgraph.nn.method import PolicyMethod
 REFERENCES = ("greedy", "heft", "heft_all")
 
 
-def main() -> None:
+class UsageError(Exception):
+    """A bad argument: printed as one ``error:`` line, exit code 2."""
+
+
+def parse_mode(spec: str) -> tuple[str, int, str]:
+    """``MODE:K:SELECTOR`` → ``(mode, k, selector)``, each checked."""
+    parts = spec.split(":")
+    if len(parts) != 3:
+        raise UsageError(f"--modes: {spec!r} is not MODE:K:SELECTOR (e.g. greedy:1:predictor)")
+    mode, k, sel = parts
+    if mode not in ("greedy", "sample"):
+        raise UsageError(f"--modes: {spec!r}: MODE must be greedy or sample, got {mode!r}")
+    if not k.isdigit() or int(k) < 1:
+        raise UsageError(f"--modes: {spec!r}: K must be a positive integer, got {k!r}")
+    if sel not in ("predictor", "simulator"):
+        raise UsageError(f"--modes: {spec!r}: SELECTOR must be predictor or simulator, got {sel!r}")
+    return mode, int(k), sel
+
+
+def load_policy(path: str):
+    """The policy of checkpoint ``path``; :class:`UsageError` naming the file when it does not load."""
+    from dualgraph.nn.policy import DualGraphPolicy
+
+    if not os.path.exists(path):
+        raise UsageError(f"--checkpoint: {path}: no such file")
+    if not os.path.isfile(path):
+        raise UsageError(f"--checkpoint: {path}: not a file")
+    try:
+        return DualGraphPolicy.from_checkpoint(path)
+    except Exception as exc:  # torch.load / state-dict errors of every kind: one line, no traceback
+        msg = " ".join(str(exc).split())
+        if len(msg) > 160:  # torch's messages run to paragraphs: keep the first sentence
+            msg = msg.split(". ")[0][:160]
+        reason = f"{type(exc).__name__}: {msg}"
+        raise UsageError(f"--checkpoint: {path}: not a loadable policy checkpoint ({reason})") from None
+
+
+def output_paths(out: str | None, overwrite: bool) -> tuple[str, str]:
+    """``(csv, table)`` paths: a new run folder by default, else ``--out`` and its ``.txt`` sibling."""
+    if out is None:
+        run = os.path.join("outputs", "evaluate", time.strftime("%Y-%m-%d"), time.strftime("%H-%M-%S"))
+        k, base = 1, run
+        while os.path.exists(run):  # two runs in the same second
+            run, k = f"{base}-{k}", k + 1
+        return os.path.join(run, "quality.csv"), os.path.join(run, "table.txt")
+    if os.path.isdir(out):
+        raise UsageError(f"--out: {out}: is a directory (give a CSV file name)")
+    table = os.path.splitext(out)[0] + ".txt"
+    for path in (out, table):
+        if os.path.exists(path) and not overwrite:
+            raise UsageError(f"--out: {path} exists; pass --overwrite to replace it")
+    parent = os.path.dirname(os.path.abspath(out))
+    if os.path.exists(parent) and not os.path.isdir(parent):
+        raise UsageError(f"--out: {parent}: not a directory")
+    return out, table
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        return run(argv)
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", nargs="+", required=True, help="one or more policy checkpoints")
     ap.add_argument("--seeds-per-cell", type=int, default=10)
@@ -42,19 +113,37 @@ def main() -> None:
     ap.add_argument("--baselines", nargs="+", default=["greedy", "heft", "heft_all"])
     ap.add_argument("--no-oracle", action="store_true", help="skip both oracles (the slowest rows)")
     ap.add_argument("--no-reconfigure", action="store_true")
-    ap.add_argument("--out", default=None, help="episodes CSV (default: outputs/evaluate/quality-<time>.csv)")
-    args = ap.parse_args()
+    ap.add_argument(
+        "--out",
+        default=None,
+        help="episodes CSV (default: a new outputs/evaluate/<date>/<time>/quality.csv)",
+    )
+    ap.add_argument("--overwrite", action="store_true", help="allow --out to replace an existing file")
+    args = ap.parse_args(argv)
+    if args.seeds_per_cell < 1:
+        raise UsageError(f"--seeds-per-cell: must be >= 1, got {args.seeds_per_cell}")
+    modes = [parse_mode(spec) for spec in args.modes]
+    csv_path, table_path = output_paths(args.out, args.overwrite)
+    policies = {ck: load_policy(ck) for ck in args.checkpoint}
+    baselines = {}
+    for name in args.baselines:
+        try:
+            baselines[name] = make_method(name)
+        except (KeyError, ValueError) as exc:
+            raise UsageError(f"--baselines: {exc}") from None
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(csv_path)), exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot create the folder of {csv_path} ({exc.strerror})") from None
+    print(f"writing the episodes to {csv_path} and the table to {table_path}", flush=True)
     torch.set_num_threads(1)
     methods = {}
-    for ck in args.checkpoint:
+    for ck, pol in policies.items():
         tag = "" if len(args.checkpoint) == 1 else f"{Path(ck).stem}:"
-        for spec in args.modes:
-            mode, k, sel = spec.split(":")
-            methods[f"{tag}policy[{mode},K={k},{sel[:4]}]"] = PolicyMethod.from_checkpoint(
-                ck, mode=mode, k=int(k), selector=sel
-            )
+        for mode, k, sel in modes:
+            methods[f"{tag}policy[{mode},K={k},{sel[:4]}]"] = PolicyMethod(pol, mode=mode, k=k, selector=sel)
     for name in args.baselines:
-        methods[name] = make_method(name)
+        methods[name] = baselines[name]
     if not args.no_oracle:
         methods["oracle"] = make_method("oracle")
         methods["oracle_greedy"] = make_method("oracle_greedy")
@@ -68,21 +157,18 @@ def main() -> None:
         reconfigure=not args.no_reconfigure,
     )
     wall = time.perf_counter() - t0
-    out = args.out or os.path.join("outputs", "evaluate", f"quality-{time.strftime('%Y%m%d-%H%M%S')}.csv")
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    write_csv(recs, out)
+    write_csv(recs, csv_path)
     n_ep = len(recs) // len(methods)
-    print(
-        f"{n_ep} episodes per method (M = 1..6 x 4 complexities x {args.seeds_per_cell} seeds), {wall:.0f} s;"
-        f" episodes in {out}"
-    )
+    lines = [
+        f"{n_ep} episodes per method (M = 1..6 x 4 complexities x {args.seeds_per_cell} seeds), {wall:.0f} s"
+    ]
     by_key: dict[str, dict[tuple, object]] = defaultdict(dict)
     for r in recs:
         by_key[r.method][(r.seed, r.n_tasks, r.complexity)] = r
     refs = [b for b in REFERENCES if b in by_key]
     orc = by_key.get("oracle")
     width = max(len(m) for m in methods) + 2
-    print(
+    lines.append(
         f"{'method':<{width}}{'makespan (s)':>16}{'completed':>15}"
         + "".join(f"{'Δ makespan vs ' + b:>24}" for b in refs)
         + (f"{'gap to oracle':>15}" if orc else "")
@@ -100,8 +186,14 @@ def main() -> None:
         if orc is not None:
             gap = [(by_key[name][k].makespan - orc[k].makespan) / orc[k].makespan for k in keys]
             line += f"{100 * np.mean(gap):>13.2f} %"
-        print(line)
+        lines.append(line)
+    text = "\n".join(lines)
+    print(text)
+    with open(table_path, "w", encoding="utf-8") as fh:
+        fh.write(text + "\n")
+    print(f"wrote {csv_path} and {table_path}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
