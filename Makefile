@@ -6,7 +6,7 @@ TORCH_SPEC ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv train test lint bench clean
+.PHONY: venv train test lint bench figures notebooks clean
 
 venv: $(STAMP)
 
@@ -36,6 +36,14 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) scripts/bench_core.py
+
+# Redraw figures/*.png|pdf from results/ (merges finished jobs first; never trains or evaluates; ~30 s).
+figures: $(STAMP)
+	MPLBACKEND=Agg $(PY) scripts/plot.py
+
+# Rewrite notebooks/*.ipynb from scripts/make_notebooks.py, execute each and save it with its outputs (~1 min).
+notebooks: $(STAMP)
+	MPLBACKEND=Agg $(PY) scripts/make_notebooks.py --execute
 
 clean:
 	rm -rf $(VENV)

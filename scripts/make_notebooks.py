@@ -1,11 +1,13 @@
-"""Write ``notebooks/<group>.ipynb``, one notebook per figure group (nbformat; outputs left empty).
+"""Write ``notebooks/<group>.ipynb``, one notebook per figure group (nbformat).
 
-    python scripts/make_notebooks.py            # rewrite every notebook
-    python scripts/make_notebooks.py --check    # exit 1 when a notebook differs from what this writes
+    python scripts/make_notebooks.py            # rewrite every notebook (outputs empty)
+    python scripts/make_notebooks.py --execute  # rewrite, run each (nbclient) and save it with its outputs
+    python scripts/make_notebooks.py --check    # exit 1 when a notebook's cells differ from what this writes
 
-The notebooks only read ``results/`` (or ``$DUALGRAPH_RESULTS``) and draw with
-:mod:`dualgraph.experiments.plotting`; they
-never train or evaluate. ``tests/test_experiments.py`` executes each against a tiny results set.
+``make notebooks`` is ``--execute`` (about a minute); ``jupyter execute`` alone saves nothing. The notebooks
+only read ``results/`` (or ``$DUALGRAPH_RESULTS``) and draw with :mod:`dualgraph.experiments.plotting`; they
+never train or evaluate. ``--check`` compares cell types and sources only, so executed notebooks pass.
+``tests/test_experiments.py`` executes each against a tiny results set.
 """
 
 from __future__ import annotations
@@ -35,14 +37,15 @@ if not RESULTS.is_absolute() and not RESULTS.exists() and (Path("..") / RESULTS)
     RESULTS = Path("..") / RESULTS
 EXP = RESULTS / "{experiment}"
 plotting.ensure_merged(EXP)  # merges the finished jobs only if the summary files are missing
-print(EXP.resolve())"""
+print(EXP)"""
 
 GROUPS = {
     "reward_convergence": {
         "title": "Reward convergence (Fig. figRewardConvergence)",
         "text": "Episode reward during stages 2-3 of training: (a) R = 1..6 message-passing rounds, (b) the "
-        "proposed policy against No Split, Mean Split, GNN PPO and MLP PPO. Bands: 95 % CI over training "
-        "seeds of a moving average.",
+        "proposed policy against No Split, Mean Split, GNN PPO and MLP PPO. A moving average over 10 "
+        "updates per training seed: thick lines are the median over the seeds, thin lines the seeds "
+        "themselves (no band: with 3 seeds one collapsed seed would set it).",
         "cells": [
             "display(plotting.fig_reward_convergence(EXP, window=10))",
             "rows = read_rows(EXP / 'curve_summary.csv')\n"
@@ -58,8 +61,10 @@ GROUPS = {
     "completion": {
         "title": "Task completion performance (Fig. figCompletionPerformance)",
         "text": "Makespan and completed tasks vs the number of tasks M (C = 0.5) and vs the task-graph "
-        "complexity (M = 6) for every method, then decision time per method and the paired gap to the "
-        "oracle (M <= 6). Bands: 95 % CI over episodes (test scenarios x training seeds).",
+        "complexity (M = 6) for every method (bands: 95 % CI over episodes, test scenarios x training "
+        "seeds); below, the paired differences to HEFT (mean +- 95 % CI per cell) of the methods within "
+        "25 % of it. Then decision time per method and the paired gap to the oracle (M <= 6; methods more "
+        "than 25 % behind it are left out and named).",
         "cells": [
             "display(plotting.fig_completion(EXP))",
             "display(plotting.fig_decision_time(EXP))",
@@ -116,7 +121,8 @@ def build(name: str, spec: dict) -> nbformat.NotebookNode:
     nb.metadata["language_info"] = {"name": "python"}
     cmd = f"python scripts/benchmark.py -m experiment={name} hydra/launcher=joblib"
     head = f"# {spec['title']}\n\n{spec['text']}\n\nResults come from `{cmd}` (see docs/results_section.md);"
-    head += " this notebook only reads them."
+    head += " this notebook only reads them. Re-run and save every notebook with `make notebooks`; the"
+    head += " figures alone (`figures/`) with `make figures`."
     cells = [new_markdown_cell(head), new_code_cell(SETUP.format(experiment=name))]
     cells += [new_code_cell(src) for src in spec["cells"]]
     for i, c in enumerate(cells):
@@ -125,23 +131,42 @@ def build(name: str, spec: dict) -> nbformat.NotebookNode:
     return nb
 
 
+def cells_of(nb: nbformat.NotebookNode) -> list[tuple[str, str]]:
+    """``(cell type, source)`` of each cell: what ``--check`` compares (outputs and metadata may differ)."""
+    return [(c["cell_type"], c["source"]) for c in nb.cells]
+
+
+def execute(nb: nbformat.NotebookNode, path: Path, timeout: int = 600) -> None:
+    """Run ``nb`` in place in a fresh kernel with ``path``'s folder as working directory."""
+    from nbclient import NotebookClient
+
+    NotebookClient(
+        nb, timeout=timeout, kernel_name="python3", record_timing=False,
+        resources={"metadata": {"path": str(path.parent)}},
+    ).execute()  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=str(ROOT / "notebooks"))
-    p.add_argument("--check", action="store_true")
+    p.add_argument("--check", action="store_true", help="exit 1 when a notebook's cells are out of date")
+    p.add_argument("--execute", action="store_true", help="run each notebook and save it with its outputs")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stale = []
     for name, spec in GROUPS.items():
-        text = nbformat.writes(build(name, spec)) + "\n"
+        nb = build(name, spec)
         path = out / f"{name}.ipynb"
         if args.check:
-            if not path.exists() or path.read_text() != text:
+            if not path.exists() or cells_of(nbformat.read(path, as_version=4)) != cells_of(nb):
                 stale.append(path)
-        else:
-            path.write_text(text)
-            print(path)
+            continue
+        if args.execute:
+            print(f"executing {path} ...", file=sys.stderr, flush=True)
+            execute(nb, path)
+        path.write_text(nbformat.writes(nb) + "\n")
+        print(path)
     for path in stale:
         print(f"out of date: {path} (run python scripts/make_notebooks.py)")
     return 1 if stale else 0

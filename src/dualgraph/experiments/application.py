@@ -61,8 +61,14 @@ def report(
 
 
 def plot_trajectories(path: str, graph: TaskGraph, sc: Scenario, dec: Decision, ex: Execution) -> None:
-    """The UAVs' kinematic trajectories over the task circles and dependency arrows, saved to ``path``."""
+    """The UAVs' kinematic trajectories over the task circles and dependency arrows, saved to ``path``.
+
+    The legend names every mark: one line per UAV (its trajectory), the start triangles, the task circles
+    (filled in the colour of the UAV that senses the task) and the dashed dependency arrows (A → B: B's
+    sensing waits for A)."""
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     colors = plt.cm.tab10(np.arange(sc.n_uavs) % 10)
@@ -81,7 +87,13 @@ def plot_trajectories(path: str, graph: TaskGraph, sc: Scenario, dec: Decision, 
         ax.plot(p[:, i, 0], p[:, i, 1], color=colors[i], lw=1.2, label=f"UAV {i}")
         ax.plot(*p[0, i], marker="^", color=colors[i], ms=8)
     ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title="kinematic execution (PD + CBF)")
-    ax.legend(loc="upper right", fontsize=8)
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [
+        Line2D([], [], color="0.3", marker="^", ls="", ms=8, label="start position"),
+        Patch(facecolor="0.5", alpha=0.3, label="task area (colour: sensing UAV)"),
+        Line2D([], [], color="grey", ls="--", lw=0.8, marker=">", ms=5, label="dependency A → B (B after A)"),
+    ]
+    ax.legend(handles=handles, loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -56,8 +56,20 @@ def _close(a: Any, b: float) -> bool:
     return isinstance(a, (int, float)) and math.isclose(float(a), b, abs_tol=1e-9)
 
 
-def _color(label: str, i: int) -> str:
-    return COLORS.get(label, f"C{i % 10}")
+EXTRA_COLORS = ("#e6550d", "#31a354", "#756bb1", "#636363", "#fd8d3c", "#74c476", "#9e9ac8", "#de9ed6")
+"""Colours of method labels not in :data:`COLORS` (a new result row), handed out in order of first use."""
+_ASSIGNED: dict[str, str] = {}
+
+
+def _color(label: str, i: int = 0) -> str:
+    """The colour of a method label: :data:`COLORS`, else the next free :data:`EXTRA_COLORS` entry on first
+    use, kept for that label afterwards (so every panel and figure draws a new label alike). ``i`` is
+    unused (kept for callers)."""
+    if label in COLORS:
+        return COLORS[label]
+    if label not in _ASSIGNED:
+        _ASSIGNED[label] = EXTRA_COLORS[len(_ASSIGNED) % len(EXTRA_COLORS)]
+    return _ASSIGNED[label]
 
 
 def band(ax: Axes, x, mean, lo, hi, label: str, color: str, marker: str | None = "o") -> None:
@@ -83,15 +95,26 @@ def series(
 
 
 def _panel(
-    ax: Axes, rows, x: str, metric: str, where, title: str, scale: float = 1.0, order: Sequence[str] = ()
+    ax: Axes,
+    rows,
+    x: str,
+    metric: str,
+    where,
+    title: str,
+    scale: float = 1.0,
+    order: Sequence[str] = (),
+    index_colors: bool = False,
 ) -> None:
+    """One panel of ``metric`` vs ``x`` per method (``order`` first, then any other label, sorted); colours
+    by method label (:func:`_color`), or ``C0, C1, ...`` by position when ``index_colors``."""
     data = series(rows, x, metric, where)
     names = [n for n in order if n in data] + sorted(n for n in data if n not in order)
     for i, name in enumerate(names):
         xs, m, lo, hi = data[name]
-        band(ax, xs, m * scale, lo * scale, hi * scale, name, _color(name, i))
+        color = f"C{i % 10}" if index_colors else _color(name, i)
+        band(ax, xs, m * scale, lo * scale, hi * scale, name, color)
     ax.set_xlabel(LABELS[x])
-    ax.set_ylabel(LABELS[metric])
+    ax.set_ylabel(LABELS.get(metric, metric))
     ax.set_title(title)
     ax.grid(alpha=0.3)
 
