@@ -153,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--execute", action="store_true", help="run each notebook and save it with its outputs")
     args = p.parse_args(argv)
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        print(f"error: --out: {out}: not a directory", file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
     stale = []
     for name, spec in GROUPS.items():

@@ -152,16 +152,20 @@ def main(cfg: DictConfig) -> None:
     policy_cfg = instantiate(cfg.model)
     ppo_cfg = instantiate(cfg.algo)
     t0 = time.perf_counter()
-    try:
-        trainer = Trainer(
-            train_cfg, policy_cfg, ppo_cfg, log=writer.add_scalar, resume=cfg.resume, progress=cfg.progress
-        )
-    except Exception as exc:  # a checkpoint that does not load: one line, not a traceback
-        if cfg.resume is None:
-            raise
-        reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
-        print(f"error: resume: {cfg.resume}: cannot load the checkpoint ({reason})", file=sys.stderr)
-        sys.exit(2)
+    if cfg.resume is not None:
+        from dualgraph.rl.checkpoint import load_checkpoint
+
+        try:
+            load_checkpoint(str(cfg.resume))
+        except Exception as exc:  # a checkpoint that does not load: one line, not a traceback
+            msg = " ".join(str(exc).split())
+            msg = msg.split(". ")[0][:200] if len(msg) > 200 else msg
+            print(f"error: resume: {cfg.resume}: cannot load the checkpoint ({type(exc).__name__}: {msg})",
+                  file=sys.stderr)  # fmt: skip
+            sys.exit(2)
+    trainer = Trainer(
+        train_cfg, policy_cfg, ppo_cfg, log=writer.add_scalar, resume=cfg.resume, progress=cfg.progress
+    )
     todo = stages_left(trainer)
     if cfg.resume is not None:
         done = ", ".join(trainer.done_stages) or "none"

@@ -312,6 +312,9 @@ def test_train_logs_grid_selection_and_resume(tmp_path):
 
     p = run([*base, f"resume={tmp_path / 'missing.pt'}", f"hydra.run.dir={tmp_path / 'bad'}"])
     one_error_line(p, "resume", "missing.pt")
+    (tmp_path / "text.pt").write_text("not a checkpoint\n")
+    p = run([*base, f"resume={tmp_path / 'text.pt'}", f"hydra.run.dir={tmp_path / 'bad2'}"])
+    one_error_line(p, "resume", "text.pt", "cannot load")
 
 
 # ---------------------------------------------------------------------------------------------- bench_core
@@ -358,7 +361,7 @@ def test_completion_figure_draws_new_labels_and_paired_panels(fake_completion):
     assert len(axes) == 8
     top = {t.get_text() for t in fig.legends[0].get_texts()}
     assert {"HEFT", "Proposed", "Proposed (recipe B)", "Random"} <= top
-    diff = {line.get_label() for line in axes[4].get_lines() if not line.get_label().startswith("_")}
+    diff = set(axes[4].get_legend_handles_labels()[1])
     assert diff == {"Proposed", "Proposed (recipe B)"}  # Random is far behind: left out and named
     assert "Random" in fig.subfigs[1]._suptitle.get_text()
     kept, out = plotting.split_by_gap(plotting._rows(fake_completion / "episodes.csv"), "HEFT")
