@@ -6,11 +6,11 @@ Prints medians of repeats, and ratios against references measured in the same ru
 
 Usage::
 
-    python scripts/bench_core.py           # the README's tables: about 4 min on one core
-    python scripts/bench_core.py --quick   # 3 repeats instead of 7, growth rows N, M = (5, 6), (20, 50) only
+    python scripts/bench_core.py           # the README's tables: about 4 min on a free core (13 min busy)
+    python scripts/bench_core.py --quick   # 3 repeats instead of 7, growth rows N, M = (5, 6), (20, 50): ~30 s
 
-The growth row N = 50, M = 100 takes most of the default run (``sca``: ~40 s per call, 2 calls); progress
-(section, row, elapsed seconds) goes to stderr, the tables to stdout.
+The growth row N = 50, M = 100 takes most of the default run (``sca``: 40-120 s per call, 2 calls);
+progress (section, row, elapsed seconds) goes to stderr, the tables to stdout.
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ def main() -> None:
     sizes = [(5, 6), (10, 20), (20, 50), (50, 100)] if not args.quick else [(5, 6), (20, 50)]
     print(f"{'N':>4}{'M':>5}{'simulate':>12}{'heapq ref':>12}{'kkt':>12}{'exact':>12}{'sca':>14}")
     for n, m in sizes:
-        slow = " (sca alone ~80 s at this size)" if n * m >= 5000 else ""
+        slow = " (sca alone 1.5-4 min at this size)" if n * m >= 5000 else ""
         progress(f"growth row N = {n}, M = {m}{slow}")
         cs = cases(n, m, 5, seed=n * 1000 + m)
         ts = per_call_us(lambda s, d, r: simulate(s, d, rates=r, validate=False), cs, reps)
