@@ -7,7 +7,7 @@ Prints medians of repeats, and ratios against references measured in the same ru
 Usage::
 
     python scripts/bench_core.py           # the README's tables: about 4 min on a free core (13 min busy)
-    python scripts/bench_core.py --quick   # 3 repeats instead of 7, growth rows N, M = (5, 6), (20, 50): ~30 s
+    python scripts/bench_core.py --quick   # ~30 s: 3 repeats instead of 7, growth rows (5, 6), (20, 50) only
 
 The growth row N = 50, M = 100 takes most of the default run (``sca``: 40-120 s per call, 2 calls);
 progress (section, row, elapsed seconds) goes to stderr, the tables to stdout.
