@@ -22,6 +22,7 @@ Errors are :class:`~dualgraph.physics.errors.ValidationError` with field ``text`
 
 from __future__ import annotations
 
+import math
 import re
 
 from dualgraph.language.schema import NamedTask, TaskGraph
@@ -29,11 +30,15 @@ from dualgraph.physics.errors import ValidationError
 
 _NUM = r"-?\d+(?:\.\d+)?"
 _NAME = r"[A-Za-z_][\w\-]*"
-_HEAD = re.compile(
-    rf"^(?:(?P<then>then)\b\s*,?\s*)?(?P<head>.*?)\s*\bat\s*\(\s*(?P<x>{_NUM})\s*,\s*(?P<y>{_NUM})\s*\)(?P<rest>.*)$",
-    re.IGNORECASE | re.DOTALL,
-)
-_TOKEN = re.compile(rf"{_NUM}(?![\w.])|[A-Za-z_][\w\-/]*|,|\S")
+# Every pattern below matches in time linear in the clause (no nested or overlapping repetition that can
+# backtrack): the clause head is found with one search for "at (x, y)" instead of a lazy ``.*?`` head, and a
+# number token is matched possessively and rejected by looking at the one character after it.
+_THEN = re.compile(r"then\b\s*,?\s*", re.IGNORECASE)
+_AT = re.compile(rf"\bat\s*+\(\s*+(?P<x>{_NUM})\s*+,\s*+(?P<y>{_NUM})\s*+\)", re.IGNORECASE)
+_TOKEN = re.compile(r"\s*+(?:(?P<num>(?P<int>-?+\d++)(?:\.\d++)?+)|(?P<other>[A-Za-z_][\w\-/]*+|,|\S))")
+_WORD_OR_DOT = re.compile(r"[\w.]")  # a number followed by one of these is not a number token
+_MAX_NUM_CHARS = 300  # longer integer literals are converted through float (finite check) instead of int
+_CTX_CHARS = 80  # a clause quoted in an error message is cut to this many characters
 _KEYS = {
     "radius": "radius",
     "data": "data",
@@ -58,7 +63,7 @@ def parse_text(text: str) -> TaskGraph:
     where: dict[str, str] = {}  # name -> where it is defined
     used: dict[tuple[str, str], str] = {}  # dependency -> the clause that states it
     for k, clause in enumerate(clauses, start=1):
-        ctx = f"clause {k} ({clause!r})"
+        ctx = _clause_context(k, clause)
         task, after, then = _parse_clause(clause, ctx)
         if task.name in where:
             raise ValidationError(
@@ -85,17 +90,67 @@ def parse_text(text: str) -> TaskGraph:
         raise ValidationError("text", e.reason if e.field == "deps" else str(e)) from None
 
 
-def _parse_clause(clause: str, ctx: str) -> tuple[NamedTask, list[str], bool]:
-    m = _HEAD.match(clause)
+def _clause_context(k: int, clause: str) -> str:
+    """``clause k ('...')`` for error messages, the clause cut to :data:`_CTX_CHARS` characters."""
+    shown = clause if len(clause) <= _CTX_CHARS else clause[:_CTX_CHARS] + "..."
+    return f"clause {k} ({shown!r})"
+
+
+def _tokens(rest: str) -> list[str]:
+    """The items' tokens: numbers (not directly followed by a letter, digit, "_" or "."), words, "," and any
+    other single character; whitespace separates them. Same tokens as the backtracking alternative
+    ``NUM(?![\\w.])|WORD|,|\\S`` at every position, in one forward pass: a number directly followed by such a
+    character yields its sign and integer digits one character each (no shorter number from inside them can
+    succeed either), then its ".", and the scan resumes at its fraction digits (which may start a number)."""
+    out: list[str] = []
+    pos = 0
+    while (t := _TOKEN.match(rest, pos)) is not None:
+        if t["num"] is not None and _WORD_OR_DOT.match(rest, t.end()):
+            out.extend(t["int"])
+            if t.end("int") < t.end():  # a fraction: its "." is a token, its digits are scanned again
+                out.append(".")
+                pos = t.end("int") + 1
+            else:
+                pos = t.end()
+        else:
+            out.append(t["num"] if t["num"] is not None else t["other"])
+            pos = t.end()
+    return out
+
+
+def _number(tok: str, what: str, ctx: str, as_float: bool = False) -> float | int:
+    """A number token as the int (no ".", unless ``as_float``) or float it spells; a literal beyond the float
+    range raises naming ``what`` (``int`` alone would take an unbounded number of digits)."""
+    if not as_float and "." not in tok and len(tok) <= _MAX_NUM_CHARS:
+        return int(tok)
+    x = float(tok)
+    if not math.isfinite(x):
+        raise ValidationError("text", f"{ctx}: {what} is out of range ({len(tok)}-character number)")
+    return x
+
+
+def _split_head(clause: str) -> tuple[bool, list[str], str, str, str] | None:
+    """``(then, head words, x, y, rest)`` of ``["then" [","]] head "at" "(" x "," y ")" rest`` with the first
+    "at (x, y)" of the clause, or ``None`` when there is none. One search: linear in the clause."""
+    then = _THEN.match(clause)
+    start = then.end() if then else 0
+    m = _AT.search(clause, start)
     if m is None:
+        return None
+    return then is not None, clause[start : m.start()].split(), m["x"], m["y"], clause[m.end() :]
+
+
+def _parse_clause(clause: str, ctx: str) -> tuple[NamedTask, list[str], bool]:
+    head = _split_head(clause)
+    if head is None:
         raise ValidationError("text", f"{ctx}: expected '[verb] NAME at (x, y) ...'")
-    words = m["head"].split()
+    then, words, x, y, rest = head
     if not words or not re.fullmatch(_NAME, words[-1]) or words[-1].lower() in _KEYS:
         raise ValidationError("text", f"{ctx}: expected a task name before 'at'")
     name, description = words[-1], " ".join(words[:-1])
     fields: dict[str, float | int] = {}
     after: list[str] = []
-    toks = _TOKEN.findall(m["rest"])
+    toks = _tokens(rest)
     i = 0
     while i < len(toks):
         tok, low = toks[i], toks[i].lower()
@@ -107,7 +162,7 @@ def _parse_clause(clause: str, ctx: str) -> tuple[NamedTask, list[str], bool]:
                 raise ValidationError("text", f"{ctx}: '{tok}' needs a number")
             if _KEYS[low] in fields:
                 raise ValidationError("text", f"{ctx}: '{tok}' given twice")
-            fields[_KEYS[low]] = int(toks[i]) if "." not in toks[i] else float(toks[i])
+            fields[_KEYS[low]] = _number(toks[i], f"'{tok}'", ctx)
             i += 1
             if i < len(toks) and toks[i].lower() in _UNITS[low]:
                 i += 1
@@ -125,9 +180,10 @@ def _parse_clause(clause: str, ctx: str) -> tuple[NamedTask, list[str], bool]:
                 raise ValidationError("text", f"{ctx}: 'after' needs at least one task name")
         else:
             raise ValidationError("text", f"{ctx}: unexpected {tok!r}; expected {_ITEMS}")
-    raw = {"name": name, "description": description, "center": [float(m["x"]), float(m["y"])], **fields}
+    center = [_number(v, f"the {c} coordinate", ctx, as_float=True) for c, v in (("x", x), ("y", y))]
+    raw = {"name": name, "description": description, "center": center, **fields}
     try:
         task = NamedTask.from_dict(raw, "task")
     except ValidationError as e:
         raise ValidationError("text", f"{ctx}: {e.field.removeprefix('task.')} {e.reason}") from None
-    return task, after, m["then"] is not None
+    return task, after, then

@@ -136,12 +136,30 @@ class NamedTask:
             for k, (lo, strict) in _BOUNDS.items()
         }
         return cls(
-            name=name.strip(), center=require_vec2(d["center"], f"{field}.center"), description=desc, **vals
+            name=name.strip(), center=_center(d["center"], f"{field}.center"), description=desc, **vals
         )
 
 
+def _in_float_range(raw: Any, field: str) -> Any:
+    """``raw`` unchanged, unless it is an integer too large for a float (ValidationError naming ``field``)."""
+    if isinstance(raw, int) and not isinstance(raw, bool):
+        try:
+            float(raw)
+        except OverflowError:
+            digits = int(raw.bit_length() * 0.30103) + 1
+            raise ValidationError(field, f"must be finite, got an integer of about {digits} digits") from None
+    return raw
+
+
+def _center(raw: Any, field: str) -> tuple[float, float]:
+    if isinstance(raw, (list, tuple)) and len(raw) == 2:
+        for k in (0, 1):
+            _in_float_range(raw[k], f"{field}[{k}]")
+    return require_vec2(raw, field)
+
+
 def _bounded(raw: Any, field: str, lo: float, strict: bool) -> float:
-    x = require_number(raw, field)
+    x = require_number(_in_float_range(raw, field), field)
     if (strict and not x > lo) or (not strict and not x >= lo):
         raise ValidationError(field, f"must be {'>' if strict else '>='} {lo:g}, got {raw!r}")
     return x
@@ -209,6 +227,7 @@ def _parse_deps(raw: Any, names: dict[str, int]) -> tuple[tuple[str, str], ...]:
     if not isinstance(raw, list):
         raise ValidationError("deps", f"must be a list, got {type(raw).__name__}")
     out: list[tuple[str, str]] = []
+    seen: set[tuple[str, str]] = set()
     for k, e in enumerate(raw):
         f = f"deps[{k}]"
         if not isinstance(e, list) or len(e) != 2:
@@ -222,7 +241,8 @@ def _parse_deps(raw: Any, names: dict[str, int]) -> tuple[tuple[str, str], ...]:
                 raise ValidationError(f"{f}[{s}]", f"unknown task {nm!r}")
         if a == b:
             raise ValidationError(f, f"task {a!r} cannot depend on itself")
-        if (a, b) in out:
+        if (a, b) in seen:
             raise ValidationError(f, f"duplicate dependency [{a!r}, {b!r}]")
+        seen.add((a, b))
         out.append((a, b))
     return tuple(out)
