@@ -40,6 +40,13 @@ Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines.rul
   for its rule only, and assumes the decision is kept to the end (no later reconfiguration): HEFT, which
   also picks the split, can beat it. The class's rule defaults to Greedy's, so Greedy's decision is one of
   those it scores and its objective is never lower.
+- **Candidate evaluation, exactly**: Greedy and HEFT take ``evaluator="incremental"`` (default) or
+  ``"reference"``. Both give bit-identical decisions; the reference simulates every candidate in full, the
+  incremental one (:class:`~dualgraph.baselines.base._Partial`) shares the committed tasks' run up to the
+  first event a candidate can change, stops each candidate once ``F_m`` is known (the makespan only for
+  ties), skips candidates whose float lower bound of ``F_m`` exceeds the best found, and reuses the
+  load-independent bandwidth optimum of ``allocate``. Long decisions log their progress on the
+  ``dualgraph.baselines`` logger (INFO, from 2 s on; :func:`show_progress` prints it on stderr).
 - **Names** (:func:`make_method`): ``oracle`` is the reference oracle, every Y under **all candidate links
   and the aware split** (:data:`~dualgraph.baselines.oracle.STRONG_RULE`; the best fixed rule measured, 9.7 %
   below the Greedy-rule oracle on M = 1..6); ``oracle_greedy`` is the earlier one (Greedy's scored topology
@@ -51,7 +58,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from dualgraph.baselines.base import METHOD_NAMES, RATE_MODES, Method
+from dualgraph.baselines.base import EVALUATORS, METHOD_NAMES, RATE_MODES, Method, show_progress
 from dualgraph.baselines.greedy import Greedy
 from dualgraph.baselines.heft import HEFT
 from dualgraph.baselines.oracle import STRONG_RULE, Oracle
@@ -60,6 +67,7 @@ from dualgraph.baselines.simple import Nearest, RandomBaseline, ResourcePriority
 from dualgraph.physics.objective import objective
 
 __all__ = [
+    "EVALUATORS",
     "HEFT",
     "METHOD_NAMES",
     "RATE_MODES",
@@ -72,6 +80,7 @@ __all__ = [
     "ResourcePriority",
     "make_method",
     "objective",
+    "show_progress",
 ]
 
 

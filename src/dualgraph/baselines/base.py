@@ -3,8 +3,13 @@ the list-scheduling baselines (see :mod:`dualgraph.baselines`)."""
 
 from __future__ import annotations
 
+import logging
+import math
+import time
 from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 from dualgraph.baselines.rules import (
     Pairs,
@@ -14,8 +19,11 @@ from dualgraph.baselines.rules import (
     hold_back,
     pending_rates,
 )
+from dualgraph.physics.allocation import directed_links
+from dualgraph.physics.allocation.arrays import _SMALL_LINKS, DEFAULT_EPS, _finalize
+from dualgraph.physics.allocation.kkt import Segments, kkt_bandwidth
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.scenario import Scenario, TaskCol, UavCol
 from dualgraph.physics.timeline import Timeline
 
 METHOD_NAMES = ("greedy", "nearest", "resource", "random", "heft", "heft_all", "oracle", "oracle_greedy")
@@ -23,8 +31,13 @@ RATE_MODES = ("estimate", "allocate")
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-class _Partial:
-    """Simulates partial decisions from a timeline state, holding back the pending tasks not yet placed."""
+EVALUATORS = ("incremental", "reference")
+log = logging.getLogger("dualgraph.baselines")
+
+
+class ReferencePartial:
+    """The plain evaluator: every candidate is one full simulation of the partial decision from the timeline
+    state (the definition the incremental :class:`_Partial` reproduces bit for bit; tests and benchmarks)."""
 
     def __init__(
         self, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
@@ -55,9 +68,287 @@ class _Partial:
         self.assign[m], self.split[m] = old
         return tl.finish[m], max(f for f in tl.finish if f is not None)
 
+    def best(self, m: int, options: Sequence[tuple[int, Row]]) -> int:
+        """Index in ``options`` (``(UAV, row)`` pairs) of the least ``(F_m, partial makespan, index)``."""
+        return min((*self.try_(m, i, row), k) for k, (i, row) in enumerate(options))[2]
+
     def commit(self, m: int, i: int, row: Row) -> None:
         self.assign[m], self.split[m] = i, row
         self.active.append(m)
+
+
+class _Partial(ReferencePartial):
+    """The incremental evaluator: the same ``(F_m, partial makespan)`` order as :class:`ReferencePartial`,
+    with less simulation per candidate (exact, not an estimate):
+
+    - **shared prefix**: placing task m on UAV i changes the run only from the first sensing start on UAV i
+      (its transmitter's rates change) or m's own ready time, whichever comes first; the committed tasks'
+      run is simulated once per task m, paused (:meth:`Timeline.run` ``before``) at those times and forked
+      there, and each candidate resumes from its pause. Where the candidate's rates differ from the committed
+      ones on another transmitter's links too, it runs from the start instead (checked per candidate);
+    - **early stop**: a candidate runs until F_m is known; the partial makespan (the tie-break) is simulated
+      only for candidates tied at the least F_m;
+    - **rates**: with many links (the numpy path of ``allocate``) the load-independent bandwidth optimum is
+      solved once per decision and only the load-dependent residual step runs per candidate
+      (:class:`_KktRates`, the same functions on the same arrays; checked against ``allocate`` once).
+    """
+
+    def __init__(
+        self, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
+    ):
+        super().__init__(scenario, timeline, topo, rates, allocator)
+        self.kkt: _KktRates | None = None
+        if self.est is None and allocator == "kkt" and 2 * len(topo) > _SMALL_LINKS:
+            self.kkt = _KktRates.checked(self)
+        by_tx: dict[int, list[tuple[int, int]]] = {}
+        for i, j in topo:
+            by_tx.setdefault(i, []).append((i, j))
+            by_tx.setdefault(j, []).append((j, i))
+        self._others = {  # per UAV i: the directed links of the other transmitters
+            i: [k for t, ks in by_tx.items() if t != i for k in ks] for i in range(scenario.n_uavs)
+        }
+
+    def _rates(self, active: Sequence[int]) -> dict[tuple[int, int], float]:
+        if self.est is not None:
+            return self.est
+        dec = Decision(tuple(self.assign), self.topo, tuple(self.split))
+        return pending_rates(self.sc, dec, active, self.allocator)
+
+    def _base_run(self, rates: dict) -> Timeline:
+        tl = fork_timeline(self.base)
+        tl.apply(self.assign, self.split, rates)
+        hold_back(tl, set(tl.unstarted) - set(self.active))
+        return tl
+
+    def _prepare(self, m: int) -> None:
+        """The committed tasks' run (m held back), paused and forked at every time a candidate needs."""
+        if self.kkt is not None:
+            self.kkt.prepare(self.assign, self.split, self.active)
+            self._rates0 = self.kkt.base_rates()
+        else:
+            self._rates0 = self._rates(self.active)
+        full = self._base_run(self._rates0)
+        full.run()
+        preds = self.sc.preds[m]
+        ready = max((full.finish[p] for p in preds), default=0.0) if preds else (self.base.ready[m] or 0.0)
+        t_m = max(ready, self.base.now)  # m cannot start before this in any candidate
+        # per UAV: the first sensing start of a committed task that sends data (the first event a change of
+        # that transmitter's rates can move; a local task's blocks arrive when sensed, whatever the rates)
+        first = [math.inf] * self.sc.n_uavs
+        for a in self.active:
+            i, s = full.assign[a], full.start[a]
+            if s is not None and s < first[i] and any(j != i and x > 0.0 for j, x in self.split[a]):
+                first[i] = s
+        self._pause = [min(f, t_m) for f in first]
+        self._t_m = t_m
+        tl = self._base_run(self._rates0)
+        self._forks: dict[float, Timeline] = {}
+        for t in sorted({*self._pause, t_m}):
+            tl.run(before=t)
+            self._forks[t] = tl.fork()
+
+    def _candidate(self, m: int, i: int, row: Row) -> tuple[dict, float | None]:
+        """The rates of the partial decision with task m on UAV i (split ``row``) and the pause its run can
+        resume from (``None``: from the start): m's ready time if no rate changed, the first sensing start
+        on UAV i (or earlier) if only UAV i's links changed."""
+        if self.est is not None:
+            return self.est, self._t_m
+        if self.kkt is not None:
+            rates, same, others = self.kkt.candidate(m, i, row)
+        else:
+            old = self.assign[m], self.split[m]
+            self.assign[m], self.split[m] = i, row
+            rates = self._rates([*self.active, m])
+            self.assign[m], self.split[m] = old
+            r0 = self._rates0
+            same = rates == r0
+            others = same or all(rates[k] == r0[k] for k in self._others[i])
+        return rates, (self._t_m if same else self._pause[i] if others else None)
+
+    def _bound(self, m: int, i: int, row: Row, pause: float | None) -> float:
+        """A lower bound of F_m in floats. The candidate's run equals the paused one up to ``pause`` (the
+        base state without one), and from there m cannot start sensing before ``pause`` nor before UAV i is
+        free (``Omega_i^sen`` only grows), nor a block of it start computing at j before ``Omega_j^cmp``:
+        ``F_m >= max_j fl(max(fl(max(pause, Omega_i^sen) + T_sen), Omega_j^cmp) + x_j L_m kappa_j c_m / f_j)``
+        (float rounding is monotone; flying, transmitting and queueing only add non-negative times)."""
+        st = self.base._st
+        at = self.base if pause is None else self._forks[pause]
+        s = at.now if pause is None else pause
+        s = max(s, at.omega_sen[i])
+        c_sen = s + st.sense_time[m][i]
+        data, cmp, o_cmp = st.task[m][TaskCol.DATA], st.cmp_per_mbit[m], at.omega_cmp
+        return max((max(c_sen, o_cmp[j]) + (x * data) * cmp[j] for j, x in row if x > 0.0), default=c_sen)
+
+    def _simulate(self, m: int, i: int, row: Row, rates: dict, pause: float | None) -> Timeline:
+        """The candidate's run, paused as soon as F_m is known."""
+        old = self.assign[m], self.split[m]
+        self.assign[m], self.split[m] = i, row
+        if pause is None:
+            tl = fork_timeline(self.base)
+            tl.apply(self.assign, self.split, rates)
+            hold_back(tl, set(tl.unstarted) - {*self.active, m})
+        else:
+            tl = self._forks[pause].fork()
+            tl.include({m})
+            tl.apply(self.assign, self.split, rates)
+        tl.run(until_finished=m)
+        self.assign[m], self.split[m] = old
+        return tl
+
+    def best(self, m: int, options: Sequence[tuple[int, Row]]) -> int:
+        """Index in ``options`` of the least ``(F_m, partial makespan, index)``, as
+        :meth:`ReferencePartial.best`. Candidates run in order of :meth:`_bound`; once the bound exceeds
+        the least F_m found, no later candidate can reach it; the makespan is simulated for ties only."""
+        self._prepare(m)
+        cands = []
+        for k, (i, row) in enumerate(options):
+            rates, pause = self._candidate(m, i, row)
+            cands.append((self._bound(m, i, row, pause), k, rates, pause))
+        cands.sort(key=lambda c: (c[0], c[1]))
+        least, tied = math.inf, []
+        for bound, k, rates, pause in cands:
+            if bound > least:
+                break
+            i, row = options[k]
+            tl = self._simulate(
+                m, i, row, rates if isinstance(rates, dict) else self.kkt.as_dict(rates), pause
+            )
+            f = tl.finish[m]
+            if f < least or not tied:
+                least, tied = f, [(k, tl)]
+            elif f == least:
+                tied.append((k, tl))
+        self._forks = {}
+        if len(tied) == 1:
+            return tied[0][0]
+        scored = []
+        for k, tl in tied:
+            tl.run()
+            scored.append((max(f for f in tl.finish if f is not None), k))
+        return min(scored)[1]
+
+
+class _KktRates:
+    """``allocate(scenario, pending_loads(decision, active), "kkt").rates`` for the partial decisions of one
+    topology with more than ``_SMALL_LINKS`` directed links (``allocate``'s numpy path): the same
+    ``link_loads`` product on the same matrices and the same ``_finalize`` on the same arrays, with the
+    bandwidth optimum (which does not depend on the loads) solved once, and the load matrices of the
+    committed tasks built once per placed task (a candidate changes its own row only)."""
+
+    def __init__(self, scenario: Scenario, topo: Pairs):
+        self.sc = scenario
+        links = directed_links(Decision((), topo, ()))
+        i, j = links[:, 0], links[:, 1]
+        self.i, self.j = i, j
+        self.keys = list(zip(i.tolist(), j.tolist(), strict=True))
+        ua, prm = scenario.uav_array, scenario.params
+        g = np.asarray(scenario.eq_gain_matrix[i, j], dtype=float).reshape(-1)
+        tx = np.asarray(i).reshape(-1)
+        self.order = np.argsort(tx, kind="stable")
+        self.gs = g[self.order]
+        self.sg = Segments(tx[self.order].astype(int), ua[:, UavCol.B_MAX], ua[:, UavCol.P_MAX])
+        self.n0, self.r_min = prm.N0, prm.R_min
+        self.b, _ = kkt_bandwidth(self.gs, self.sg, self.n0, self.r_min)
+        self.inv = np.empty(len(g), dtype=int)
+        self.inv[self.order] = np.arange(len(g))
+        self.data = scenario.task_array[:, TaskCol.DATA]
+        self.others = {u: i != u for u in range(scenario.n_uavs)}  # links of the other transmitters
+
+    @classmethod
+    def checked(cls, part: ReferencePartial) -> _KktRates | None:
+        """An instance for ``part``'s topology if it reproduces ``allocate`` on the committed state."""
+        fast = cls(part.sc, part.topo)
+        dec = Decision(tuple(part.assign), part.topo, tuple(part.split))
+        try:
+            fast.prepare(part.assign, part.split, part.active)
+            same = fast.base_rates() == pending_rates(part.sc, dec, part.active)
+        except (ValueError, FloatingPointError):  # pragma: no cover - unusual inputs: allocate decides
+            same = False
+        return fast if same else None
+
+    def _loads(self, y: np.ndarray, x: np.ndarray) -> np.ndarray:
+        d = y.T @ (x * self.data[:, None])  # link_loads
+        np.fill_diagonal(d, 0.0)
+        return np.asarray(d[self.i, self.j], dtype=float).reshape(-1)
+
+    def _rates(self, loads: np.ndarray) -> np.ndarray:
+        out = _finalize(self.b, self.gs, loads[self.order], self.sg, self.n0, self.r_min, DEFAULT_EPS)
+        return out[2][self.inv]
+
+    def prepare(self, assign: Sequence[int], split: Sequence[Row], active: Sequence[int]) -> None:
+        """The committed state: one-hot assignment ``y`` and split matrix ``x`` as ``link_loads`` builds them
+        for ``pending_loads(decision, active)`` (inactive tasks local), and its loads and rates."""
+        n, m = self.sc.n_uavs, self.sc.n_tasks
+        keep = set(active)
+        y = np.zeros((m, n))
+        y[np.arange(m), np.asarray(assign, dtype=int)] = 1.0
+        x = np.zeros((m, n))
+        for t in range(m):
+            for j, v in split[t] if t in keep else ((assign[t], 1.0),):
+                x[t, j] += v
+        self.y0, self.x0 = y, x
+        self.loads0 = self._loads(y, x)
+        self.r0 = self._rates(self.loads0)
+
+    def base_rates(self) -> dict:
+        return self.as_dict(self.r0)
+
+    def as_dict(self, r: np.ndarray) -> dict:
+        return dict(zip(self.keys, r.tolist(), strict=True))
+
+    def candidate(self, m: int, i: int, row: Row) -> tuple[np.ndarray, bool, bool]:
+        """Rates (in link order) with task m active on UAV i, whether they equal the committed ones, and
+        whether the other transmitters' rates do."""
+        y, x = self.y0.copy(), self.x0.copy()
+        y[m] = 0.0
+        y[m, i] = 1.0
+        x[m] = 0.0
+        for j, v in row:
+            x[m, j] += v
+        loads = self._loads(y, x)
+        if np.array_equal(loads, self.loads0):  # same inputs, same rates (e.g. a local split row)
+            return self.r0, True, True
+        r = self._rates(loads)
+        mask = self.others[i]
+        return r, bool(np.array_equal(r, self.r0)), bool(np.array_equal(r[mask], self.r0[mask]))
+
+
+class Progress:
+    """INFO lines on the ``dualgraph.baselines`` logger while a long decision runs: from ``after`` seconds
+    on, at most one every ``every`` seconds (``k of n tasks placed``). Silent for quick decisions."""
+
+    def __init__(self, name: str, total: int, after: float = 2.0, every: float = 2.0):
+        self.name, self.total, self.after, self.every = name, total, after, every
+        self.t0 = self.last = time.perf_counter()
+
+    def step(self, done: int) -> None:
+        now = time.perf_counter()
+        if now - self.t0 >= self.after and now - self.last >= self.every:
+            self.last = now
+            log.info("%s: %d of %d tasks placed (%.1f s)", self.name, done, self.total, now - self.t0)
+
+
+def show_progress(stream: Any = None) -> logging.Handler:
+    """Print :class:`Progress` lines (``greedy: 40 of 100 tasks placed (6.1 s)``) on ``stream`` (default
+    stderr): adds one handler to the ``dualgraph.baselines`` logger and sets it to INFO; returns the handler
+    (``log.removeHandler`` undoes it). Decisions under 2 s print nothing."""
+    import sys
+
+    handler = logging.StreamHandler(sys.stderr if stream is None else stream)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    return handler
+
+
+def make_partial(
+    evaluator: str, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
+) -> ReferencePartial:
+    """The candidate evaluator by name (:data:`EVALUATORS`)."""
+    if evaluator not in EVALUATORS:
+        raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
+    cls = _Partial if evaluator == "incremental" else ReferencePartial
+    return cls(scenario, timeline, topo, rates, allocator)
 
 
 def _decision(topo: Pairs, rows: list[list[Row]], assign: Sequence[int]) -> Decision:

@@ -3,7 +3,7 @@ finish time (see :mod:`dualgraph.baselines`)."""
 
 from __future__ import annotations
 
-from dualgraph.baselines.base import Method, _decision, _Partial
+from dualgraph.baselines.base import Method, Progress, _decision, make_partial
 from dualgraph.baselines.rules import (
     DecisionRule,
     pending_order,
@@ -18,14 +18,25 @@ class Greedy(Method):
 
     name = "greedy"
 
-    def __init__(self, rule: DecisionRule | None = None, rates: str = "allocate", allocator: str = "kkt"):
+    def __init__(
+        self,
+        rule: DecisionRule | None = None,
+        rates: str = "allocate",
+        allocator: str = "kkt",
+        evaluator: str = "incremental",
+    ):
+        """``evaluator``: ``incremental`` (default) or ``reference`` (one full simulation per candidate; the
+        same decisions, slower: see :class:`dualgraph.baselines.base.ReferencePartial`)."""
         self.rule = rule or DecisionRule()
-        self.rates, self.allocator = rates, allocator
+        self.rates, self.allocator, self.evaluator = rates, allocator, evaluator
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         topo, rows = self.rule.table(scenario)
-        part = _Partial(scenario, timeline, topo, self.rates, self.allocator)
-        for m in pending_order(scenario, part.pending):
-            best = min((*part.try_(m, i, rows[m][i]), i) for i in range(scenario.n_uavs))
-            part.commit(m, best[2], rows[m][best[2]])
+        part = make_partial(self.evaluator, scenario, timeline, topo, self.rates, self.allocator)
+        order = pending_order(scenario, part.pending)
+        progress = Progress(self.name, len(order))
+        for k, m in enumerate(order):
+            options = [(i, rows[m][i]) for i in range(scenario.n_uavs)]
+            part.commit(m, *options[part.best(m, options)])
+            progress.step(k + 1)
         return _decision(topo, rows, part.assign)

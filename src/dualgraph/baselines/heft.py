@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dualgraph.baselines.base import Method, _Partial
+from dualgraph.baselines.base import Method, Progress, make_partial
 from dualgraph.baselines.rules import (
     estimate_rates,
     make_topology,
@@ -28,9 +28,12 @@ class HEFT(Method):
         splits: Sequence[str] = ("local", "mean", "aware"),
         rates: str = "allocate",
         allocator: str = "kkt",
+        evaluator: str = "incremental",
     ):
+        """``evaluator``: ``incremental`` (default) or ``reference`` (one full simulation per candidate; the
+        same decisions, slower: see :class:`dualgraph.baselines.base.ReferencePartial`)."""
         self.topology, self.splits = topology, tuple(splits)
-        self.rates, self.allocator = rates, allocator
+        self.rates, self.allocator, self.evaluator = rates, allocator, evaluator
 
     @staticmethod
     def upward_rank(scenario: Scenario, tasks: Sequence[int] | None = None) -> list[float]:
@@ -51,15 +54,17 @@ class HEFT(Method):
         topo = make_topology(scenario, self.topology)
         nb = neighbours(scenario.n_uavs, topo)
         est = estimate_rates(scenario, topo)
-        part = _Partial(scenario, timeline, topo, self.rates, self.allocator)
+        part = make_partial(self.evaluator, scenario, timeline, topo, self.rates, self.allocator)
         rank = self.upward_rank(scenario, part.pending)
-        for m in pending_order(scenario, part.pending, priority=[-r for r in rank]):
-            best = None
-            for i in range(scenario.n_uavs):
-                for k, rule in enumerate(self.splits):
-                    row = split_row(scenario, rule, m, i, nb, est)
-                    key = (*part.try_(m, i, row), i, k, row)
-                    if best is None or key[:4] < best[:4]:
-                        best = key
-            part.commit(m, best[2], best[4])
+        order = pending_order(scenario, part.pending, priority=[-r for r in rank])
+        progress = Progress(self.name, len(order))
+        for done, m in enumerate(order):
+            # candidates in (UAV, split rule) order: ties in (F_m, makespan) go to the lower (i, k)
+            options = [
+                (i, split_row(scenario, rule, m, i, nb, est))
+                for i in range(scenario.n_uavs)
+                for rule in self.splits
+            ]
+            part.commit(m, *options[part.best(m, options)])
+            progress.step(done + 1)
         return Decision(assign=tuple(part.assign), topology=topo, split=tuple(part.split))

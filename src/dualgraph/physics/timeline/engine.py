@@ -105,6 +105,7 @@ class TimelineState:
     _n_blocks_left: list[int]
     _finish_max: list[float]
     _preds_left: list[int]
+    _ready_at: list[float]
     ready: list[float | None]
     unstarted: list[int]
     _arrivals: list[tuple[float, int, int, float, float]]
@@ -170,6 +171,7 @@ class Timeline(TimelineState):
             _n_blocks_left=[0] * m,
             _finish_max=[0.0] * m,
             _preds_left=[len(p) for p in st.preds],
+            _ready_at=[-math.inf] * m,
             ready=[None if p else 0.0 for p in st.preds],
             unstarted=list(range(m)),
             _arrivals=[],
@@ -216,12 +218,21 @@ class Timeline(TimelineState):
     def done(self) -> bool:
         return not self.unstarted and not self._arrivals
 
-    def run(self, stop_at_epoch: bool = False) -> bool:
+    def run(
+        self, stop_at_epoch: bool = False, until_finished: int | None = None, before: float = math.inf
+    ) -> bool:
         """Advance the timeline. Returns ``True`` when every task has finished.
 
         With ``stop_at_epoch`` it returns ``False`` at the next decision epoch: the first task completion
         time ``t`` at which some task has not started sensing (tasks that start exactly at ``t`` are still
         pending). ``now`` is then ``t`` and :meth:`apply` may change the pending tasks' decision.
+
+        Pauses for what-if runs (list-scheduling baselines; without them ``stop_at_epoch=False`` runs to the
+        end): ``until_finished=m`` returns ``False`` as soon as task m's finish is known; ``before=t`` returns
+        ``False`` when the next event (a sensing start or a block arrival) is at ``t`` or later, or there is
+        none, so every event before ``t`` has been processed and none at or after it (``now`` stays the time
+        of the last one). Calling :meth:`run` again resumes exactly where it paused (the same events in the
+        same order as one uninterrupted run).
 
         Written as one loop over local names: this is the simulator's hot path.
         """
@@ -232,7 +243,8 @@ class Timeline(TimelineState):
         arrivals, finishes = self._arrivals, self._finishes
         unstarted, ready, assign, split = self.unstarted, self.ready, self.assign, self.split
         omega_sen, pos, rates = self.omega_sen, self.pos, self.rates
-        n_left, fmax, compute_next = self._n_blocks_left, self._finish_max, self._compute_next
+        n_left, fmax, task_finished = self._n_blocks_left, self._finish_max, self._task_finished
+        omega_cmp, blocks, new_tuple = self.omega_cmp, self.blocks, tuple.__new__
         constant = self.flight_model == "constant"
         heappush, heappop, hypot, inf = heapq.heappush, heapq.heappop, math.hypot, math.inf
         cand = self._candidate
@@ -256,6 +268,10 @@ class Timeline(TimelineState):
                 dirty = False
             s_next = cand[0] if cand is not None else inf
             a_next = arrivals[0][0] if arrivals else inf
+            if s_next >= before and a_next >= before and before < inf:
+                self.now = now
+                self._candidate, self._dirty = cand, dirty
+                return False
             if stop_at_epoch and finishes:
                 if not unstarted:
                     finishes.clear()  # no task left to re-decide: no more epochs
@@ -306,8 +322,16 @@ class Timeline(TimelineState):
                     self._task_finished(m, c_sen, stop_at_epoch)
             elif arrivals:
                 # ---- a block arrives at UAV j: FCFS compute; its task may finish and release successors
-                now = arrivals[0][0]
-                released = compute_next(stop_at_epoch)
+                # (the body of _compute_next, inlined: the hot path)
+                now, mb, j, d, t_cmp = heappop(arrivals)
+                o = omega_cmp[j]
+                fin = (now if now > o else o) + t_cmp
+                omega_cmp[j] = fin
+                blocks[mb].append(new_tuple(Block, (j, d, now, now if now > o else o, fin)))
+                if fin > fmax[mb]:
+                    fmax[mb] = fin
+                n_left[mb] -= 1
+                released = None if n_left[mb] else task_finished(mb, fmax[mb], stop_at_epoch)
                 if released:
                     for r_s, s in released:
                         if not dirty and cand is not None:  # incremental candidate update
@@ -317,6 +341,10 @@ class Timeline(TimelineState):
                                 cand = key
                         else:
                             dirty = True
+                if until_finished is not None and self.finish[until_finished] is not None:
+                    self.now = now
+                    self._candidate, self._dirty = cand, dirty
+                    return False
             else:
                 self.now = max(now, max(fmax, default=0.0))
                 self._candidate, self._dirty = cand, dirty
@@ -371,11 +399,13 @@ class Timeline(TimelineState):
         became ready."""
         self.finish[m] = f
         released = []
-        preds_left, fmax, preds = self._preds_left, self._finish_max, self._st.preds
+        preds_left, ready_at = self._preds_left, self._ready_at  # ready_at[s]: max F_p of finished preds
         for s in self._st.succs[m]:
+            if f > ready_at[s]:
+                ready_at[s] = f
             preds_left[s] -= 1
             if preds_left[s] == 0:
-                r = max(fmax[p] for p in preds[s])
+                r = ready_at[s]
                 self.ready[s] = r
                 released.append((r, s))
         if stop_at_epoch and self.unstarted:
@@ -394,6 +424,19 @@ class Timeline(TimelineState):
         self.unstarted = [m for m in self.unstarted if m not in tasks]
         for m in tasks:
             self._preds_left[m] += 1  # a held-back task never becomes ready
+        self._dirty = True
+
+    def include(self, tasks: set[int]) -> None:
+        """Undo :meth:`exclude` for ``tasks`` (held back, never started): they take part in the rest of the
+        run again, ready at the time their last predecessor finished if all of them have."""
+        if not tasks:
+            return
+        preds_left, preds = self._preds_left, self._st.preds
+        for m in sorted(tasks):
+            preds_left[m] -= 1
+            if preds_left[m] == 0 and preds[m]:
+                self.ready[m] = self._ready_at[m]
+        self.unstarted = sorted({*self.unstarted, *tasks})
         self._dirty = True
 
     # ------------------------------------------------------------------ state queries
