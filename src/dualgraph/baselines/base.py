@@ -179,8 +179,9 @@ class _Partial(ReferencePartial):
         data, cmp, o_cmp = st.task[m][TaskCol.DATA], st.cmp_per_mbit[m], at.omega_cmp
         return max((max(c_sen, o_cmp[j]) + (x * data) * cmp[j] for j, x in row if x > 0.0), default=c_sen)
 
-    def _simulate(self, m: int, i: int, row: Row, rates: dict, pause: float | None) -> Timeline:
-        """The candidate's run, paused as soon as F_m is known."""
+    def _simulate(self, m: int, i: int, row: Row, rates: dict, pause: float | None, limit: float) -> Timeline:
+        """The candidate's run, paused as soon as F_m is known, or once the next event is later than
+        ``limit`` with F_m still unknown (then ``F_m > limit``: F_m is fixed at an event, at or after it)."""
         old = self.assign[m], self.split[m]
         self.assign[m], self.split[m] = i, row
         if pause is None:
@@ -191,14 +192,15 @@ class _Partial(ReferencePartial):
             tl = self._forks[pause].fork()
             tl.include({m})
             tl.apply(self.assign, self.split, rates)
-        tl.run(until_finished=m)
+        tl.run(until_finished=m, before=math.nextafter(limit, math.inf))
         self.assign[m], self.split[m] = old
         return tl
 
     def best(self, m: int, options: Sequence[tuple[int, Row]]) -> int:
         """Index in ``options`` of the least ``(F_m, partial makespan, index)``, as
         :meth:`ReferencePartial.best`. Candidates run in order of :meth:`_bound`; once the bound exceeds
-        the least F_m found, no later candidate can reach it; the makespan is simulated for ties only."""
+        the least F_m found, no later candidate can reach it; a run stops once its time passes the least
+        F_m found (its own F_m is then later); the makespan is simulated for ties only."""
         self._prepare(m)
         cands = []
         for k, (i, row) in enumerate(options):
@@ -210,10 +212,11 @@ class _Partial(ReferencePartial):
             if bound > least:
                 break
             i, row = options[k]
-            tl = self._simulate(
-                m, i, row, rates if isinstance(rates, dict) else self.kkt.as_dict(rates), pause
-            )
+            as_dict = rates if isinstance(rates, dict) else self.kkt.as_dict(rates)  # type: ignore[union-attr]
+            tl = self._simulate(m, i, row, as_dict, pause, least)
             f = tl.finish[m]
+            if f is None:  # stopped past the least F_m found: this one is later
+                continue
             if f < least or not tied:
                 least, tied = f, [(k, tl)]
             elif f == least:
