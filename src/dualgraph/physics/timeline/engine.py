@@ -108,6 +108,7 @@ class TimelineState:
     _ready_at: list[float]
     ready: list[float | None]
     unstarted: list[int]
+    _ready_pool: list[int]
     _arrivals: list[tuple[float, int, int, float, float]]
     _finishes: list[tuple[float, int]]
     assign: list[int]
@@ -174,6 +175,7 @@ class Timeline(TimelineState):
             _ready_at=[-math.inf] * m,
             ready=[None if p else 0.0 for p in st.preds],
             unstarted=list(range(m)),
+            _ready_pool=[k for k in range(m) if not st.preds[k]],
             _arrivals=[],
             _finishes=[],
             assign=[0] * m,
@@ -253,10 +255,8 @@ class Timeline(TimelineState):
         while True:
             if dirty:  # next sensing start: min (max(Omega_i, r_m, now), r_m, m) over known-ready tasks
                 cand = None
-                for m in unstarted:
+                for m in self._ready_pool:  # the unstarted tasks whose ready time is known
                     r = ready[m]
-                    if r is None:
-                        continue
                     s = omega_sen[assign[m]]
                     if r > s:
                         s = r
@@ -305,6 +305,7 @@ class Timeline(TimelineState):
                 self.start[m], self.sensing_done[m], self.fly[m], self.wp[m] = s_next, c_sen, fly, (wx, wy)
                 self.task_epoch[m] = self.epoch
                 unstarted.remove(m)
+                self._ready_pool.remove(m)
                 now = s_next
                 rates_i = rates[i]
                 cmp = cmp_per_mbit[m]
@@ -407,6 +408,7 @@ class Timeline(TimelineState):
             if preds_left[s] == 0:
                 r = ready_at[s]
                 self.ready[s] = r
+                self._ready_pool.append(s)
                 released.append((r, s))
         if stop_at_epoch and self.unstarted:
             heapq.heappush(self._finishes, (f, m))
@@ -422,6 +424,7 @@ class Timeline(TimelineState):
         if not tasks:
             return
         self.unstarted = [m for m in self.unstarted if m not in tasks]
+        self._ready_pool = [m for m in self._ready_pool if m not in tasks]
         for m in tasks:
             self._preds_left[m] += 1  # a held-back task never becomes ready
         self._dirty = True
@@ -436,6 +439,8 @@ class Timeline(TimelineState):
             preds_left[m] -= 1
             if preds_left[m] == 0 and preds[m]:
                 self.ready[m] = self._ready_at[m]
+            if preds_left[m] == 0 and m not in self._ready_pool:
+                self._ready_pool.append(m)
         self.unstarted = sorted({*self.unstarted, *tasks})
         self._dirty = True
 
