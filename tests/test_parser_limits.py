@@ -89,3 +89,16 @@ def test_long_but_finite_numbers_still_parse():
     assert g.tasks[0].data == 12.0
     g = parse_text("A at (1, 2) data " + "1" * 300)
     assert g.tasks[0].data == float(int("1" * 300))
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["A at (1, 2) data " + "1" * 5000, "[" * 100_000, "A" + " " * 200_000 + "x"],
+    ids=["digits", "deep", "wide"],
+)
+def test_cli_offline_parser_errors_exit_2_with_one_short_line(capsys, text):
+    from dualgraph.app.cli import main
+
+    assert main(["nl2graph", text]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: text: ") and err.count("\n") == 1 and len(err) < 400
