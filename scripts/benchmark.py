@@ -59,17 +59,31 @@ def recipe_changes(name: str, budget: str) -> DictConfig:
     )
 
 
+def command_line_settings(groups: tuple[str, ...]) -> DictConfig:
+    """The job's command-line settings of keys under ``groups`` (e.g. ``algo.n_envs=4``; group choices such
+    as ``train=quick`` are not keys and are left out), to apply again over a variant's recipe."""
+    dotlist = []
+    for o in HydraConfig.get().overrides.task if HydraConfig.initialized() else []:
+        key = o.split("=", 1)[0].lstrip("+~")
+        if "=" in o and key.split(".", 1)[0] in groups and "." in key and not o.startswith("~"):
+            dotlist.append(f"{key}={o.split('=', 1)[1]}")
+    return OmegaConf.from_dotlist(dotlist)
+
+
 def variant_config(cfg: DictConfig, variant) -> DictConfig:
     """The job config of ``variant``: with its recipe (if other than the experiment's; its budget from
-    ``bench.recipe_train``) or, under the experiment's recipe and its own budget (``train=paper`` for the
-    paper recipe that the sweeps use, ``train=default``), ``bench.train``; then the variant's overrides."""
+    ``bench.recipe_train``; command-line settings of model / algo / train keys still apply over it) or,
+    under the experiment's recipe and its own budget (``train=paper`` for the paper recipe that the sweeps
+    use, ``train=default``), ``bench.train``; then the variant's overrides."""
     if variant.recipe is not None and variant.recipe != cfg.get("recipe_name"):
         budgets = plain(cfg.bench.get("recipe_train", {}))
         rc = recipe_changes(variant.recipe, budgets.get(variant.recipe, "default"))
         vcfg = OmegaConf.create(OmegaConf.to_container(cfg))  # not in struct mode: a recipe may add keys
         vcfg = OmegaConf.merge(vcfg, {"model": rc.model, "algo": rc.algo, "recipe_name": rc.recipe_name})
         vcfg.train = rc.train
-        return OmegaConf.merge(vcfg, dict(variant.overrides))
+        return OmegaConf.merge(
+            vcfg, command_line_settings(("model", "algo", "train")), dict(variant.overrides)
+        )
     vcfg = OmegaConf.merge(cfg, dict(variant.overrides))
     if HydraConfig.get().runtime.choices.get("train") in ("default", "paper"):
         vcfg.train = OmegaConf.merge(vcfg.train, cfg.bench.train)

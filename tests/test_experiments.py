@@ -167,6 +167,9 @@ def results(tmp_path_factory) -> Path:
           "seed=0,1", f"hydra.sweep.dir={tmp / 'sweep_joblib'}", *tiny(res))  # fmt: skip
     bench("-m", "experiment=completion", "hydra/launcher=submitit_local", "variant=greedy,oracle,no_reconf",
           "seed=0", f"hydra.sweep.dir={tmp / 'sweep_submitit'}", *tiny(res, force=False))  # fmt: skip
+    bench("-m", "experiment=completion", "variant=default,strong_oracle", "seed=0",
+          "bench.recipe_train.default=quick", f"hydra.sweep.dir={tmp / 'sweep_basic'}",
+          *tiny(res, force=False))  # fmt: skip
     bench("experiment=task_graphs", f"results_dir={res}", f"hydra.run.dir={tmp / 'run'}")
     return res
 
@@ -216,14 +219,26 @@ def test_rerun_skips_finished_jobs_and_force_reruns(results, tmp_path):
     assert json.loads(meta.read_text())["trained"] is False  # the policy comes from the model store
 
 
+def test_a_variant_with_its_own_recipe_keeps_the_command_line_settings(results):
+    vc = json.loads((results / "completion" / "default-s0" / "metadata.json").read_text())["variant_config"]
+    assert vc["recipe_name"] == "default" and vc["model"]["features"] == "heft"  # the default recipe
+    assert vc["algo"]["baseline"] == "shared" and vc["algo"]["n_envs"] == 4  # algo.n_envs=4 still applies
+    assert vc["train"]["joint_updates"] == 2  # bench.recipe_train.default=quick, not bench.train
+    paper = json.loads((results / "completion" / "proposed-s0" / "metadata.json").read_text())[
+        "variant_config"
+    ]
+    assert paper["recipe_name"] == "paper" and paper["algo"]["baseline"] == "critic"
+
+
 def test_aggregate_merges_jobs(results, tmp_path):
     bench("aggregate=true", "experiment=completion", f"results_dir={results}", f"hydra.run.dir={tmp_path}")
     rows = mg.read_rows(results / "completion" / "summary.csv")
     by = {(r["method"], r["n_tasks"], r["complexity"]): r for r in rows}
-    prop = by[("Proposed", 3, 0.5)]
+    prop = by[("Proposed (paper recipe)", 3, 0.5)]
     assert prop["n"] == 4 and prop["n_train_seeds"] == 2  # 2 test seeds x 2 training seeds
     assert prop["makespan_lo"] <= prop["makespan_mean"] <= prop["makespan_hi"]
-    assert {"Greedy", "Oracle", "No reconfiguration"} <= {r["method"] for r in rows}
+    assert {"Greedy", "Oracle", "Oracle (Greedy rule)", "No reconfiguration"} <= {r["method"] for r in rows}
+    assert by[("Proposed", 3, 0.5)]["n_train_seeds"] == 1  # the default recipe's policy, seed 0
     assert (results / "completion" / "table.md").read_text().startswith("| method |")
     assert mg.read_rows(results / "completion" / "oracle_gap.csv")
     written = mg.merge_experiment(results / "reward_convergence")

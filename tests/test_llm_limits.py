@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 
 from dualgraph.app.cli import main
 from dualgraph.language import LLMClient, LLMError, TaskGraph
-from dualgraph.language.jsontext import MAX_DEPTH, JSONLimitError, loads, nesting_depth
+from dualgraph.physics.errors import MAX_JSON_DEPTH, ValidationError, nesting_depth, parse_json
 
 VALID = {
     "tasks": [{"name": "A", "center": [10, 20]}, {"name": "B", "center": [30, 40]}],
@@ -105,33 +106,38 @@ def test_huge_or_deep_reply_is_an_invalid_reply_and_retried(server, reply):
 def test_huge_or_deep_replies_end_in_a_clear_error(server, reply):
     server.script = [("content", reply)] * 3
     client = LLMClient(base_url=server.base_url, timeout=5, max_retries=2)
-    with pytest.raises(LLMError, match=r"no valid task graph after 3 attempts; last reply was not accept"):
+    with pytest.raises(
+        LLMError,
+        match=r"no valid task graph after 3 attempts; last reply was not valid JSON \(",
+    ):
         client.text_to_graph("x")
     assert len(server.requests) == 3
 
 
-def test_bounded_loads():
-    assert loads('{"a": [1, -2, 3.5, "[[{"]}') == {"a": [1, -2, 3.5, "[[{"]}
-    assert loads("9" * 308) == int("9" * 308)
+def test_replies_are_read_by_the_bounded_json_reader():
+    assert parse_json('{"a": [1, -2, 3.5, "[[{"]}', "reply") == {"a": [1, -2, 3.5, "[[{"]}
     assert nesting_depth('["\\"[", [[]]]') == 3
-    assert loads("[" * MAX_DEPTH + "]" * MAX_DEPTH) is not None
+    assert parse_json("[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH, "reply") is not None
     for bad, msg in [
-        ("[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1), "nested deeper than"),
-        ("1" * 4301, "4301 digits is out of range"),
-        ("-" + "9" * 309, "309 digits is out of range"),
+        ("[" * (MAX_JSON_DEPTH + 1) + "]" * (MAX_JSON_DEPTH + 1), "nested deeper than"),
+        ("1" * 4301, "4301 digits"),
+        ("-" + "9" * 401, "401 digits"),
+        ("[1e999]", "overflows a float"),
     ]:
-        with pytest.raises(JSONLimitError, match=msg):
-            loads(bad)
-    with pytest.raises(json.JSONDecodeError):
-        loads('"' + '\\"' * 100_000)  # unterminated: still one linear scan, then json's own error
+        with pytest.raises(ValidationError, match=msg):
+            parse_json(bad, "reply")
+    with pytest.raises(ValidationError, match="invalid JSON at line"):
+        parse_json(
+            "[" * 10 + '"' + '\\"' * 100_000, "reply"
+        )  # unterminated: one linear scan, then json's error
 
 
 @settings(max_examples=60, deadline=None)
 @given(st.recursive(st.none() | st.integers() | st.text(max_size=5), lambda c: st.lists(c, max_size=3)))
-def test_bounded_loads_agrees_with_json_within_the_limits(value):
+def test_bounded_reader_agrees_with_json_within_the_limits(value):
     text = json.dumps(value)
-    if nesting_depth(text) <= MAX_DEPTH:
-        assert loads(text) == json.loads(text)
+    if nesting_depth(text) <= MAX_JSON_DEPTH:
+        assert parse_json(text, "reply") == json.loads(text)
 
 
 def test_schema_rejects_integers_beyond_the_float_range():
@@ -178,7 +184,7 @@ def test_client_configuration_errors_name_the_field(kwargs, field):
 def test_cli_configuration_errors_exit_2_with_one_line(capsys, args, field):
     assert main(["nl2graph", "A at (1, 2)", *args]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"error: {field}: " in err and "Traceback" not in err
+    assert err.count("\n") == 1 and re.search(rf"error: (--)?{field}: ", err) and "Traceback" not in err
 
 
 # ---------------------------------------------------------------------------------------------- class 8

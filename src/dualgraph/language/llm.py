@@ -1,7 +1,8 @@
 """Text to task graph with an OpenAI-compatible chat-completions endpoint (paper Sec. IV-B), stdlib only.
 
-The model's reply is untrusted data: it is parsed with :func:`dualgraph.language.jsontext.loads` (bounded
-nesting and numbers) and validated by :meth:`TaskGraph.from_dict`, never executed. An invalid reply (not
+The model's reply is untrusted data: it is parsed with :func:`dualgraph.physics.errors.parse_json` (the
+bounded, strict JSON reader of every input file) and validated by :meth:`TaskGraph.from_dict`, never
+executed. An invalid reply (not
 JSON, nested too deeply, a number out of range, or failing validation) is answered with a user message
 holding the error, up to ``max_retries`` times. Transport problems (timeout, HTTP error, unreachable server,
 a redirect to a non-http(s) URL, malformed response envelope) raise :class:`LLMError` at once, without
@@ -31,9 +32,8 @@ import urllib.request
 from dataclasses import dataclass
 from typing import Any
 
-from dualgraph.language.jsontext import JSONLimitError, loads
 from dualgraph.language.schema import TASK_GRAPH_JSON_SCHEMA, TaskGraph
-from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.errors import ValidationError, parse_json
 
 DEFAULT_API_KEY_ENV = "DUALGRAPH_LLM_API_KEY"
 _ECHO_LIMIT = 4000  # characters of a bad reply echoed back to the model
@@ -174,13 +174,14 @@ class LLMClient:
         for _ in range(1 + self.max_retries):
             reply = self.chat(messages)
             try:
-                return TaskGraph.from_dict(loads(_strip_fence(reply)))
-            except json.JSONDecodeError as e:
-                error = f"not valid JSON ({e.msg} at line {e.lineno} column {e.colno})"
-            except JSONLimitError as e:
-                error = f"not acceptable JSON ({e})"
+                data = parse_json(_strip_fence(reply), "reply")
             except ValidationError as e:
-                error = f"invalid task graph: {e}"
+                error = f"not valid JSON ({e.reason})"
+            else:
+                try:
+                    return TaskGraph.from_dict(data)
+                except ValidationError as e:
+                    error = f"invalid task graph: {e}"
             messages.append({"role": "assistant", "content": reply[:_ECHO_LIMIT]})
             messages.append(
                 {

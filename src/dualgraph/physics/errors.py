@@ -145,8 +145,7 @@ def _short(value: Any, limit: int = 60) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- JSON input
-_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-_NOT_BRACKET = re.compile(r"[^\[\]{}]+")
+_SCAN = re.compile(r'\\.|["\[\]{}]')  # an escape pair, a quote or a bracket
 
 
 class _JSONLimit(Exception):
@@ -180,20 +179,31 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _depth(text: str) -> int:
-    """The deepest bracket nesting of ``text`` outside strings (cheap: a scan only when brackets are many)."""
-    if text.count("[") + text.count("{") <= MAX_JSON_DEPTH:
-        return 0
-    import numpy as np
-
-    brackets = np.frombuffer(_NOT_BRACKET.sub("", _STRING.sub("", text)).encode("ascii"), dtype=np.uint8)
-    steps = np.where((brackets == ord("[")) | (brackets == ord("{")), 1, -1)
-    return int(np.cumsum(steps).max(initial=0))
+def nesting_depth(text: str, limit: int = MAX_JSON_DEPTH) -> int:
+    """The deepest bracket nesting of ``text`` outside strings, in one linear scan (each character once;
+    escape pairs skipped); the scan stops once the depth exceeds ``limit``."""
+    depth = deepest = 0
+    in_string = False
+    for m in _SCAN.finditer(text):
+        c = m.group()
+        if c == '"':
+            in_string = not in_string
+        elif in_string or len(c) > 1:
+            continue
+        elif c in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > limit:
+                    break
+        elif c in "]}":
+            depth -= 1
+    return deepest
 
 
 def parse_json(text: str, source: str) -> Any:
     """Strict JSON from ``text`` within the limits of this module; errors are named by ``source``."""
-    if _depth(text) > MAX_JSON_DEPTH:
+    if nesting_depth(text) > MAX_JSON_DEPTH:
         raise ValidationError(source, f"JSON nested deeper than {MAX_JSON_DEPTH} levels")
     try:
         return json.loads(
