@@ -8,6 +8,7 @@ with code 2 and one line on stderr naming the field or file and the reason.
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -201,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit code: 0, 2 for a user error (one line on stderr), or
     :data:`~dualgraph.app.output.BROKEN_PIPE_EXIT` when stdout's reader has gone (quietly)."""
+    from dualgraph.baselines import show_progress
+
+    progress = show_progress()  # long decisions (> 2 s) print their progress on stderr
     try:
         with np.errstate(all="ignore"):  # overflow shows up as a non-finite result, reported by to_json
             args = build_parser().parse_args(argv)
@@ -218,6 +222,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         silence_stdout()
         return BROKEN_PIPE_EXIT
+    finally:
+        logging.getLogger("dualgraph.baselines").removeHandler(progress)
     return 0
 
 
