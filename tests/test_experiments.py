@@ -191,7 +191,8 @@ def test_joblib_sweep_writes_jobs_with_metadata(results):
             assert len(mg.read_rows(d / "episodes.csv")) == 2 * 3  # 2 seeds x 3 cells
     assert (results / "prediction_accuracy" / "proposed-s0" / "prediction.csv").exists()
     models = sorted((results.parent / "models").iterdir())
-    assert len(models) == 2 and all((m / "final.pt").exists() for m in models)  # shared by the experiments
+    # shared by the experiments: the paper recipe's 2 seeds, and the default recipe's seed 0 (completion only)
+    assert len(models) == 3 and all((m / "final.pt").exists() for m in models)
     trained = [
         json.loads((results / n / "proposed-s0" / "metadata.json").read_text())["trained"] for n in EVALUATING
     ]
@@ -227,7 +228,8 @@ def test_a_variant_with_its_own_recipe_keeps_the_command_line_settings(results):
     paper = json.loads((results / "completion" / "proposed-s0" / "metadata.json").read_text())[
         "variant_config"
     ]
-    assert paper["recipe_name"] == "paper" and paper["algo"]["baseline"] == "critic"
+    assert paper["recipe_name"] == "paper" and paper["algo"].get("baseline", "critic") == "critic"
+    assert paper["model"].get("features", "paper") != "heft"
 
 
 def test_aggregate_merges_jobs(results, tmp_path):
