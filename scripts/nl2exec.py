@@ -21,15 +21,14 @@ import os
 
 import hydra
 import matplotlib
-import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 matplotlib.use("Agg")
 
-from dualgraph.experiments.application import decide, plot_gantt, plot_trajectories, report  # noqa: E402
-from dualgraph.language import build_scenario, text_to_graph  # noqa: E402
+from dualgraph.experiments.application import plan, plot_gantt, plot_trajectories, report  # noqa: E402
+from dualgraph.language import text_to_graph  # noqa: E402
 from dualgraph.physics.control.execution import execute  # noqa: E402
 from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
 
@@ -38,15 +37,7 @@ from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
 def main(cfg: DictConfig) -> None:
     client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
     graph = text_to_graph(cfg.text, client)
-    sc = build_scenario(
-        graph,
-        n_uavs=cfg.scenario.n_uavs,
-        rng=np.random.default_rng(cfg.seed),
-        formation=cfg.scenario.formation,
-        spacing=cfg.scenario.spacing,
-    )
-    dec, source = decide(sc, cfg.method, cfg.checkpoint)
-    out = simulate(sc, dec, allocator=cfg.allocator)
+    sc, dec, source, out = plan(graph, cfg.scenario, cfg.seed, cfg.method, cfg.checkpoint, cfg.allocator)
     trap = simulate(sc, dec, allocator=cfg.allocator, flight_model="trapezoid")
     ex = execute(sc, dec, out, dt=cfg.control.dt, config=instantiate(cfg.control), frame_size=cfg.frame_size)
     print(report(graph, sc, dec, out, trap, ex, source))

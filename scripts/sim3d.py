@@ -23,7 +23,6 @@ from pathlib import Path
 
 import hydra
 import matplotlib
-import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate, to_absolute_path
 from omegaconf import DictConfig, OmegaConf
@@ -33,9 +32,8 @@ matplotlib.use("Agg")
 from dualgraph.app.sim3d import ColourDetector, SimConfig, run_plan  # noqa: E402
 from dualgraph.app.sim3d import experiment as exp  # noqa: E402
 from dualgraph.app.sim3d.plots import fig_experiment, plot_gantt_3d, plot_trajectories_3d  # noqa: E402
-from dualgraph.experiments.application import decide  # noqa: E402
-from dualgraph.language import TaskGraph, build_scenario, text_to_graph  # noqa: E402
-from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
+from dualgraph.experiments.application import plan  # noqa: E402
+from dualgraph.language import TaskGraph, text_to_graph  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,15 +48,7 @@ def run(cfg: DictConfig) -> None:
     else:
         client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
         graph = text_to_graph(cfg.quick_text if cfg.quick else cfg.text, client)
-    sc = build_scenario(
-        graph,
-        n_uavs=cfg.scenario.n_uavs,
-        rng=np.random.default_rng(cfg.seed),
-        formation=cfg.scenario.formation,
-        spacing=cfg.scenario.spacing,
-    )
-    dec, source = decide(sc, cfg.method, cfg.checkpoint)
-    out = simulate(sc, dec, allocator=cfg.allocator)
+    sc, dec, source, out = plan(graph, cfg.scenario, cfg.seed, cfg.method, cfg.checkpoint, cfg.allocator)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     ex = run_plan(
         sc,

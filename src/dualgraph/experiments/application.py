@@ -29,6 +29,24 @@ def decide(scenario: Scenario, method: str, checkpoint: str | None) -> tuple[Dec
     return make_method(method).decide(scenario), f"dualgraph.baselines:{method}"
 
 
+def plan(graph: TaskGraph, scene, seed: int, method: str, checkpoint: str | None, allocator: str):
+    """The application case's plan: ``graph``'s scenario (``scene``: a config with ``n_uavs``,
+    ``formation``, ``spacing``; UAV positions from ``seed``), its decision (:func:`decide`) and the
+    timeline's outcome. Returns ``(scenario, decision, source, outcome)``."""
+    from dualgraph.language import build_scenario
+    from dualgraph.physics.timeline.simulate import simulate
+
+    sc = build_scenario(
+        graph,
+        n_uavs=scene.n_uavs,
+        rng=np.random.default_rng(seed),
+        formation=scene.formation,
+        spacing=scene.spacing,
+    )
+    dec, source = decide(sc, method, checkpoint)
+    return sc, dec, source, simulate(sc, dec, allocator=allocator)
+
+
 def report(
     graph: TaskGraph, sc: Scenario, dec: Decision, out: Outcome, trap: Outcome, ex: Execution, source: str
 ) -> str:
