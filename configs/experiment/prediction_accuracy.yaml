@@ -14,6 +14,7 @@ bench:
     - {n_uavs: [5], n_tasks: [6], complexity: [0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95]}
 
 variants:
+  default: {label: Proposed, learned: true, recipe: default}
   proposed: {label: Proposed (paper recipe), learned: true}
   gnn: {label: GNN, learned: true, overrides: {model: {encoder: gnn}}}
   mlp: {label: MLP, learned: true, overrides: {model: {encoder: mlp}}}
@@ -21,5 +22,5 @@ variants:
 hydra:
   sweeper:
     params:
-      variant: proposed,gnn,mlp
+      variant: default,proposed,gnn,mlp
       seed: 0,1,2
