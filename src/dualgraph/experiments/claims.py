@@ -174,17 +174,27 @@ def claim_c(results: Path) -> list[str]:
     preds = load(results, "rounds", "prediction.csv") or []
     acc = accuracy(preds, "method")
     ms, ns = by_method(eps, "makespan"), by_method(eps, "n_success")
-    labels = sorted({r["method"] for r in eps}, key=lambda s: int(s.split("=")[1]) if "=" in s else 99)
+
+    def by_r(s: str) -> tuple[bool, int]:  # the paper recipe's "R = k" first, then "Proposed, R = k"
+        return (not s.startswith("R = "), int(s.split("=")[1]) if "=" in s else 99)
+
+    labels = sorted({r["method"] for r in eps}, key=by_r)
     lines = ["**(c) R = 5 message-passing rounds best, R = 6 no better** (`rounds`, M = 6, C ∈ {0.05, 0.35, "
-             "0.65, 0.95})", ""]  # fmt: skip
+             "0.65, 0.95}; `R = k`: the paper recipe, 3 training seeds; `Proposed, R = k`: the default "
+             "recipe)", ""]  # fmt: skip
     lines += ["| R | makespan (s) | completed tasks | predictor accuracy |", "|---|---|---|---|"]
     for label in labels:
         a = acc.get((label,), (math.nan, math.nan))
         lines.append(f"| {label} | {fmt(*ci(ms[(label,)]))} | {fmt(*ci(ns[(label,)]))} | {fmt(*a)} |")
-    if "R = 5" in labels:
-        for other in (x for x in labels if x != "R = 5"):
-            d, h, n = paired(eps, "R = 5", other, "makespan")
-            lines.append(f"| R = 5 − {other}, paired makespan | {fmt(d, h)} ({n} scenarios) | | |")
+    for ref in ("R = 5", "Proposed, R = 5"):
+        if ref not in labels:
+            continue
+        group = [x for x in labels if x != ref and x.startswith("R = ") == ref.startswith("R = ")]
+        if ref == "Proposed, R = 5" and "R = 5" in labels:
+            group.append("R = 5")  # the two recipes at R = 5
+        for other in group:
+            d, h, n = paired(eps, ref, other, "makespan")
+            lines.append(f"| {ref} − {other}, paired makespan | {fmt(d, h)} ({n} scenarios) | | |")
     return lines
 
 

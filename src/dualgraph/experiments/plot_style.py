@@ -28,6 +28,8 @@ COLORS = {
     "Random": "#e377c2",
     "HEFT": "#393b79",
     "Oracle": "#000000",
+    "Proposed (paper recipe)": "#f4a6a6",  # the paper recipe's policy: a light red beside Proposed
+    "Oracle (Greedy rule)": "#969696",
 }
 
 
@@ -131,5 +133,8 @@ def _ax_legend(ax: Axes, **kw: Any) -> None:
         ax.legend(**kw)
 
 
-METHOD_ORDER = ("Proposed", "No Split", "Mean Split", "GNN PPO", "MLP PPO", "No reconfiguration", "Greedy",
-                "HEFT", "Nearest", "Resource priority", "Random", "Oracle")  # fmt: skip
+METHOD_ORDER = (
+    "Proposed", "Proposed (paper recipe)", "No Split", "Mean Split", "GNN PPO", "MLP PPO",
+    "No reconfiguration", "Greedy", "HEFT", "Nearest", "Resource priority", "Random", "Oracle",
+    "Oracle (Greedy rule)",
+)  # fmt: skip

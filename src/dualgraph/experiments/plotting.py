@@ -348,14 +348,22 @@ def fig_rounds(exp_dir: str | Path) -> Figure | None:
         (axes[1], rows, "n_success", "(b) completed tasks"),
         (axes[2], pred, "accuracy", "(c) prediction accuracy"),
     ):
-        byc = [{**r, "method": f"$C_T$ = {float(r['complexity']):.2f}"} for r in data if r["rounds"] != ""]
+        # the paper recipe's R sweep ("R = k") per complexity; other recipes' rows ("Proposed, R = k") as the
+        # mean over complexities only
+        paper = [r for r in data if r["rounds"] != "" and str(r["method"]).startswith("R = ")]
+        other = [r for r in data if r["rounds"] != "" and not str(r["method"]).startswith("R = ")]
+        byc = [{**r, "method": f"$C_T$ = {float(r['complexity']):.2f}"} for r in paper]
         _panel(ax, byc, "rounds", metric, lambda r: True, title, index_colors=True)
-        cells: dict[float, list[float]] = {}  # the mean over complexities (cells have equal sizes)
-        for r in byc:
-            cells.setdefault(float(r["rounds"]), []).append(float(r[f"{metric}_mean"]))
-        if cells:
-            xs = sorted(cells)
-            ax.plot(xs, [np.mean(cells[x]) for x in xs], "k--s", ms=4, lw=1.5, label="mean over $C_T$")
+        for rows_, style, label in (
+            (paper, "k--s", "mean over $C_T$"),
+            (other, "r-^", "default recipe, mean over $C_T$"),
+        ):
+            cells: dict[float, list[float]] = {}  # the mean over complexities (cells have equal sizes)
+            for r in rows_:
+                cells.setdefault(float(r["rounds"]), []).append(float(r[f"{metric}_mean"]))
+            if cells:
+                xs = sorted(cells)
+                ax.plot(xs, [np.mean(cells[x]) for x in xs], style, ms=5, lw=1.5, label=label)
         ax.set_xticks(range(1, 7))
     _ax_legend(axes[0], fontsize=8)
     return fig
