@@ -55,21 +55,15 @@ def parse_mode(spec: str) -> tuple[str, int, str]:
 
 
 def load_policy(path: str):
-    """The policy of checkpoint ``path``; :class:`UsageError` naming the file when it does not load."""
-    from dualgraph.nn.policy import DualGraphPolicy
+    """The policy of checkpoint ``path`` (:func:`dualgraph.nn.method.load_policy`: missing, truncated,
+    unsafe, wrong architecture and non-finite weights alike); :class:`UsageError` naming the file."""
+    from dualgraph.nn.method import CheckpointError
+    from dualgraph.nn.method import load_policy as read_policy
 
-    if not os.path.exists(path):
-        raise UsageError(f"--checkpoint: {path}: no such file")
-    if not os.path.isfile(path):
-        raise UsageError(f"--checkpoint: {path}: not a file")
     try:
-        return DualGraphPolicy.from_checkpoint(path)
-    except Exception as exc:  # torch.load / state-dict errors of every kind: one line, no traceback
-        msg = " ".join(str(exc).split())
-        if len(msg) > 160:  # torch's messages run to paragraphs: keep the first sentence
-            msg = msg.split(". ")[0][:160]
-        reason = f"{type(exc).__name__}: {msg}"
-        raise UsageError(f"--checkpoint: {path}: not a loadable policy checkpoint ({reason})") from None
+        return read_policy(path)
+    except CheckpointError as exc:
+        raise UsageError(f"--checkpoint: {exc}") from None
 
 
 def output_paths(out: str | None, overwrite: bool) -> tuple[str, str]:
