@@ -432,9 +432,10 @@ class DualGraphPolicy(nn.Module):
 
     @classmethod
     def from_checkpoint(cls, path: str, map_location: str = "cpu") -> DualGraphPolicy:
-        """Load a policy saved by the trainer (``torch.load(weights_only=True)``-safe plain data)."""
-        ck = torch.load(path, map_location=map_location, weights_only=True)
-        pol = cls(PolicyConfig(**ck["policy_config"]))
-        pol.load_state_dict(ck["model"])
-        pol.eval()
-        return pol
+        """Load a policy saved by the trainer, in eval mode: :func:`dualgraph.nn.method.load_policy`, the one
+        checkpoint reader (plain-data ``weights_only`` load; a missing, truncated or unsafe file, another
+        architecture or non-finite weights raise one :class:`~dualgraph.nn.method.CheckpointError` naming
+        the file). Imported here: ``nn/method.py`` imports this module."""
+        from dualgraph.nn.method import load_policy
+
+        return load_policy(path, map_location)
