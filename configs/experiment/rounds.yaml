@@ -20,7 +20,7 @@ variants:
   proposed: {label: "R = 5", learned: true, tags: [rounds]}
   r6: {label: "R = 6", learned: true, overrides: {model: {rounds: 6}}, tags: [rounds]}
   # the default recipe's policy at R = 1, 3 and 5 (training seed 0 only: its imitation labels cost ~18 min per
-  # policy on 2 cores; the committed results have R = 5 only, which completion trained)
+  # policy on 2 cores)
   d_r1: {label: "Proposed, R = 1", learned: true, recipe: default, overrides: {model: {rounds: 1}}, seeds: [0], tags: [rounds_default]}
   d_r3: {label: "Proposed, R = 3", learned: true, recipe: default, overrides: {model: {rounds: 3}}, seeds: [0], tags: [rounds_default]}
   default: {label: "Proposed, R = 5", learned: true, recipe: default, seeds: [0], tags: [rounds_default]}
