@@ -1,6 +1,9 @@
 from __future__ import annotations
 
 import json
+import threading
+from contextlib import contextmanager
+from http.server import ThreadingHTTPServer
 from pathlib import Path
 
 import numpy as np
@@ -25,3 +28,22 @@ def rng() -> np.random.Generator:
 def scenario56():
     """A default-sized scenario: N = 5, M = 6, C = 0.5."""
     return generate_scenario(np.random.default_rng(7), 5, 6, 0.5)
+
+
+@contextmanager
+def local_http_server(handler, **state):
+    """A threaded HTTP server on a free local port for ``handler``; ``state`` becomes attributes of the
+    server (the handler reads them as ``self.server.<name>``); ``.base_url`` is its ``/v1`` URL."""
+    srv = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    srv.daemon_threads = True
+    srv.block_on_close = False
+    for k, v in state.items():
+        setattr(srv, k, v)
+    thread = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    thread.start()
+    srv.base_url = f"http://127.0.0.1:{srv.server_address[1]}/v1"
+    try:
+        yield srv
+    finally:
+        srv.shutdown()
+        srv.server_close()

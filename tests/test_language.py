@@ -3,12 +3,12 @@ from __future__ import annotations
 import argparse
 import json
 import socket
-import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from http.server import BaseHTTPRequestHandler
 
 import numpy as np
 import pytest
+from conftest import local_http_server
 
 from dualgraph.app.nl2graph import add_nl2graph_parser
 from dualgraph.language import (
@@ -75,16 +75,8 @@ class _Handler(BaseHTTPRequestHandler):
 
 @pytest.fixture
 def server():
-    srv = ThreadingHTTPServer(("127.0.0.1", 0), _Handler)
-    srv.daemon_threads = True
-    srv.block_on_close = False
-    srv.requests, srv.answers = [], []
-    thread = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
-    thread.start()
-    srv.base_url = f"http://127.0.0.1:{srv.server_address[1]}/v1"
-    yield srv
-    srv.shutdown()
-    srv.server_close()
+    with local_http_server(_Handler, requests=[], answers=[]) as srv:
+        yield srv
 
 
 def test_llm_retry_feeds_errors_back_and_succeeds(server, monkeypatch):
