@@ -4,7 +4,8 @@
 
 Writes ``--per-cell`` scenario files per (M, complexity) cell (M = 1..6, C in {0.2, 0.5, 0.8}, N = 5) from
 seeds ``--seed0 + k`` (default 20,000,000: neither training nor test seeds) with ``python -m dualgraph
-scenario`` semantics, decides each with ``solve_files`` once at t = 0 and with ``replan=True``, and prints
+scenario`` semantics, decides each with ``solve_files`` once at t = 0 and with ``replan=True`` (the policy
+also with ``plan="rollout"``: its own episode compiled into one decision), and prints
 mean makespan and completed tasks per method with the paired makespan difference to HEFT (95 % CI).
 """
 
@@ -45,22 +46,25 @@ def main() -> None:
                     k += 1
         for replan in (False, True):
             res = defaultdict(list)
-            for name in ("policy", "policy_sim16", "heft", "heft_all"):
+            for name in ("policy", "policy_rollout", "policy_sim16", "heft", "heft_all"):
                 if name.startswith("policy"):
                     sim = name == "policy_sim16"
                     meth = PolicyMethod.from_checkpoint(
-                        args.checkpoint, k=16 if sim else 1, selector="simulator" if sim else "predictor"
+                        args.checkpoint,
+                        k=16 if sim else 1,
+                        selector="simulator" if sim else "predictor",
+                        plan="rollout" if name == "policy_rollout" else "epoch",
                     )
                     lines = solve_files(files, meth, replan=replan)
                 else:
                     lines = solve_files(files, name, replan=replan)
                 res[name] = [(ln["outcome"]["makespan"], ln["outcome"]["n_success"]) for ln in lines]
             print(f"== solve{' --replan' if replan else ''}: {len(files)} fresh scenario files")
-            print(f"{'method':<14}{'makespan (s)':>14}{'completed':>11}{'Δ makespan vs heft':>26}")
+            print(f"{'method':<16}{'makespan (s)':>14}{'completed':>11}{'Δ makespan vs heft':>26}")
             for name, v in res.items():
                 d = mean_ci([a[0] - b[0] for a, b in zip(v, res["heft"], strict=True)])
                 print(
-                    f"{name:<14}{np.mean([x[0] for x in v]):>14.3f}{np.mean([x[1] for x in v]):>11.3f}"
+                    f"{name:<16}{np.mean([x[0] for x in v]):>14.3f}{np.mean([x[1] for x in v]):>11.3f}"
                     f"{d[0]:>18.3f} ± {d[1]:.3f}"
                 )
 

@@ -3,9 +3,12 @@
 For the default recipe and ``recipe=paper``, measured in the same run (same machine state): PPO rollout
 decisions/s and the whole update throughput ``decisions / (collect + update)``, medians of repeats, and the
 ratio default / paper. Then per-decision inference latency of ``DualGraphPolicy.act`` at batch 1 and 64.
-The imitation stage is not in these figures (its cost is the oracle's labels; scripts/train.py prints it).
+Then the default recipe's own learning stage, stage 0 (imitation): labelled decisions/s of
+``--label-episodes`` expert-played training episodes (N = 5, M = 1..6) with exhaustive and with local-search
+labels (``train.imitation_labels``), label time plus one fitting epoch over them, one worker, same run.
 
-Usage: ``python scripts/bench_train.py [--checkpoint checkpoints/default.pt] [--repeats 5]``.
+Usage: ``python scripts/bench_train.py [--checkpoint checkpoints/default.pt] [--repeats 5]
+[--label-episodes 60]``.
 """
 
 from __future__ import annotations
@@ -66,10 +69,39 @@ def recipe_throughput(recipe: str, repeats: int) -> tuple[float, float]:
     return statistics.median(collects), statistics.median(totals)
 
 
+def imitation_throughput(labels: str, episodes: int) -> tuple[float, float, int]:
+    """``(labelled decisions/s, labelled + one fitting epoch decisions/s, states)`` of stage 0 on
+    ``episodes`` expert-played episodes (seeds 0..episodes-1), one worker."""
+    from dualgraph.rl.imitation import ImitationConfig, collect, imitation_loss
+
+    with initialize_config_dir(config_dir=CONFIGS, version_base="1.3"):
+        cfg = compose("config")
+    env_kw = {"n_uavs": cfg.env.n_uavs, "n_tasks": list(cfg.env.n_tasks)}
+    icfg = ImitationConfig(labels=labels)
+    t0 = time.perf_counter()
+    data = collect(
+        env_kw, list(range(episodes)), None, 1, 0, (icfg.labels, icfg.exhaustive_upto, icfg.refine)
+    )
+    t1 = time.perf_counter()
+    torch.manual_seed(0)
+    pol = DualGraphPolicy(instantiate(cfg.model))
+    opt = torch.optim.AdamW(pol.parameters(), lr=icfg.lr)
+    g, q = data.tensors()
+    for s in range(0, len(data), icfg.batch):
+        idx = torch.arange(s, min(s + icfg.batch, len(data)))
+        loss, _ = imitation_loss(pol, g.index(idx), q[idx], icfg)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    t2 = time.perf_counter()
+    return len(data) / (t1 - t0), len(data) / (t2 - t0), len(data)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--label-episodes", type=int, default=60)
     args = ap.parse_args()
     torch.set_num_threads(1)
 
@@ -79,6 +111,18 @@ def main() -> None:
     for r, (c, t) in rows.items():
         print(f"{r:<10}{c:>22.0f}{t:>40.0f}")
     print(f"ratio default / paper (training decisions/s): {rows['default'][1] / rows['paper'][1]:.2f}")
+
+    print(
+        f"\n== Stage 0 (imitation) of the default recipe, {args.label_episodes} expert-played episodes, "
+        "one worker"
+    )
+    print(
+        f"{'labels':<12}{'states':>8}{'labelled decisions/s':>22}{'label + 1 fitting epoch decisions/s':>38}"
+    )
+    lab = {lb: imitation_throughput(lb, args.label_episodes) for lb in ("exhaustive", "local")}
+    for lb, (a, b, n) in lab.items():
+        print(f"{lb:<12}{n:>8}{a:>22.1f}{b:>38.1f}")
+    print(f"ratio local / exhaustive (labelled decisions/s): {lab['local'][0] / lab['exhaustive'][0]:.2f}")
 
     torch.manual_seed(0)
     pol = DualGraphPolicy.from_checkpoint(args.checkpoint) if args.checkpoint else DualGraphPolicy()

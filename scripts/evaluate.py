@@ -39,19 +39,23 @@ class UsageError(Exception):
     """A bad argument: printed as one ``error:`` line, exit code 2."""
 
 
-def parse_mode(spec: str) -> tuple[str, int, str]:
-    """``MODE:K:SELECTOR`` → ``(mode, k, selector)``, each checked."""
+def parse_mode(spec: str) -> tuple[str, int, str, str]:
+    """``MODE:K:SELECTOR[:PLAN]`` → ``(mode, k, selector, plan)``, each checked (PLAN: ``epoch``, the
+    default, or ``rollout``: :class:`~dualgraph.nn.method.PolicyMethod`'s ``plan``)."""
     parts = spec.split(":")
-    if len(parts) != 3:
-        raise UsageError(f"--modes: {spec!r} is not MODE:K:SELECTOR (e.g. greedy:1:predictor)")
-    mode, k, sel = parts
+    if len(parts) not in (3, 4):
+        raise UsageError(f"--modes: {spec!r} is not MODE:K:SELECTOR[:PLAN] (e.g. greedy:1:predictor)")
+    mode, k, sel = parts[:3]
+    plan = parts[3] if len(parts) == 4 else "epoch"
+    if plan not in ("epoch", "rollout"):
+        raise UsageError(f"--modes: {spec!r}: PLAN must be epoch or rollout, got {plan!r}")
     if mode not in ("greedy", "sample"):
         raise UsageError(f"--modes: {spec!r}: MODE must be greedy or sample, got {mode!r}")
     if not k.isdigit() or int(k) < 1:
         raise UsageError(f"--modes: {spec!r}: K must be a positive integer, got {k!r}")
     if sel not in ("predictor", "simulator"):
         raise UsageError(f"--modes: {spec!r}: SELECTOR must be predictor or simulator, got {sel!r}")
-    return mode, int(k), sel
+    return mode, int(k), sel, plan
 
 
 def load_policy(path: str):
@@ -102,7 +106,8 @@ def run(argv: list[str] | None = None) -> int:
         "--modes",
         nargs="+",
         default=["greedy:1:predictor", "greedy:4:predictor", "sample:4:predictor", "greedy:16:simulator"],
-        help="MODE:K:SELECTOR with MODE greedy|sample, SELECTOR predictor|simulator",
+        help="MODE:K:SELECTOR[:PLAN] with MODE greedy|sample, SELECTOR predictor|simulator, PLAN "
+        "epoch (default) | rollout",
     )
     ap.add_argument("--baselines", nargs="+", default=["greedy", "heft", "heft_all"])
     ap.add_argument("--no-oracle", action="store_true", help="skip both oracles (the slowest rows)")
@@ -134,8 +139,9 @@ def run(argv: list[str] | None = None) -> int:
     methods = {}
     for ck, pol in policies.items():
         tag = "" if len(args.checkpoint) == 1 else f"{Path(ck).stem}:"
-        for mode, k, sel in modes:
-            methods[f"{tag}policy[{mode},K={k},{sel[:4]}]"] = PolicyMethod(pol, mode=mode, k=k, selector=sel)
+        for mode, k, sel, plan in modes:
+            name = f"{tag}policy[{mode},K={k},{sel[:4]}{',rollout' if plan == 'rollout' else ''}]"
+            methods[name] = PolicyMethod(pol, mode=mode, k=k, selector=sel, plan=plan)
     for name in args.baselines:
         methods[name] = baselines[name]
     if not args.no_oracle:

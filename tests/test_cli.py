@@ -185,3 +185,29 @@ def test_solve_device_cuda_without_gpu_is_a_clean_error(capsys, tmp_path):
         capsys,
     )
     assert code == 2 and err.startswith("error: --device:") and err.count("\n") == 1
+
+
+def test_solve_policy_plan_auto_is_rollout_once_and_epoch_with_replan(capsys, tmp_path):
+    """``solve --method policy``: ``--plan auto`` (default) decides once at t = 0 with ``plan="rollout"`` and
+    re-decides with ``plan="epoch"`` under ``--replan``; ``--plan epoch`` is the paper's decision."""
+    from pathlib import Path
+
+    from dualgraph.nn.method import PolicyMethod
+    from dualgraph.physics.decision import Decision
+    from dualgraph.physics.scenario import load_scenario
+
+    ckpt = str(Path(__file__).resolve().parents[1] / "checkpoints" / "default.pt")
+    path = tmp_path / "s.json"
+    args = ["scenario", "--tasks", "6", "--complexity", "0.6", "--seed", "3", "-o", str(path)]
+    assert run_cli(args, capsys)[0] == 0
+    sc = load_scenario(str(path))
+    want = {p: PolicyMethod.from_checkpoint(ckpt, plan=p).decide(sc) for p in ("epoch", "rollout")}
+    assert want["epoch"] != want["rollout"]  # on this scenario the compiled plan is better
+    base = ["solve", str(path), "--method", "policy", "--checkpoint", ckpt]
+    for extra, plan in (([], "rollout"), (["--plan", "epoch"], "epoch"), (["--plan", "rollout"], "rollout")):
+        code, out, err = run_cli(base + extra, capsys)
+        assert code == 0, err
+        assert Decision.from_dict(json.loads(out)["decision"], sc) == want[plan]
+    code, out, err = run_cli(base + ["--replan"], capsys)
+    assert code == 0, err
+    assert Decision.from_dict(json.loads(out)["decision"], sc) == want["epoch"]

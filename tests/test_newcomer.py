@@ -430,3 +430,41 @@ def test_trajectories_figure_has_a_legend_for_arrows_and_circles(tmp_path, monke
     assert {"UAV 0", "start position"} <= texts
     assert any("dependency" in t for t in texts) and any("sensing UAV" in t for t in texts)
     assert (tmp_path / "t.png").stat().st_size > 0
+
+
+# ------------------------------------------------------------------------------------------ plan="rollout"
+def test_rollout_plan_is_never_worse_held_to_the_end(policy):
+    """``plan="rollout"``: the returned decision, held to the end, is at least as good as the epoch
+    decision (both simulated), it is a valid decision, and with one task it is the epoch's."""
+    from dualgraph import generate_scenario
+    from dualgraph.nn.method import PolicyMethod
+    from dualgraph.physics.timeline import Timeline
+
+    epoch, roll = PolicyMethod(policy), PolicyMethod(policy, plan="rollout")
+    changed = 0
+    for seed in range(6):
+        sc = generate_scenario(np.random.default_rng(seed), n_uavs=5, n_tasks=6, complexity=0.6)
+        a, b = epoch.decide(sc), roll.decide(sc)
+        tl = Timeline(sc)
+        assert roll._held(sc, tl, b) >= roll._held(sc, tl, a)
+        changed += a != b
+        b.validate(sc)
+    assert changed >= 1  # the compiled plan wins somewhere (on 2 of these 6 with the shipped checkpoint)
+    one = generate_scenario(np.random.default_rng(0), n_uavs=5, n_tasks=1, complexity=0.5)
+    assert roll.decide(one) == epoch.decide(one)
+
+
+def test_rollout_plan_mid_episode_keeps_started_tasks(policy):
+    from dualgraph.env import UAVTaskAllocationEnv
+    from dualgraph.nn.method import PolicyMethod
+
+    env = UAVTaskAllocationEnv(n_uavs=5, n_tasks=6, reconfigure=True)
+    env.reset(seed=4)
+    roll = PolicyMethod(policy, plan="rollout")
+    env.step(roll.act(env))
+    tl = env.timeline
+    started = [m for m in range(6) if m not in tl.unstarted]
+    dec = roll.decide(env.scenario, tl)
+    assert started and all(dec.assign[m] == tl.assign[m] for m in started)
+    with pytest.raises(ValueError, match="plan"):
+        PolicyMethod(policy, plan="lookahead")

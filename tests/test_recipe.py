@@ -157,6 +157,8 @@ def test_imitation_stage_runs_and_keeps_the_best_weights():
 
     env = {"n_uavs": 4, "n_tasks": [1, 3]}
     data = collect(env, [1, 2, 3, 4], None, jobs=1, torch_seed=0)
+    local = collect(env, [1, 2, 3, 4], None, jobs=1, torch_seed=0, labels=("local", 1, 1))
+    assert len(local) == len(data)  # the expert plays the labels' argmax: same episodes at M <= 3 here
     val = collect(env, [5, 6], None, jobs=1, torch_seed=1)
     assert len(data) >= 4 and all(np.isnan(q).all(-1).sum() < q.shape[0] for q in data.q)
     torch.manual_seed(0)
@@ -165,3 +167,58 @@ def test_imitation_stage_runs_and_keeps_the_best_weights():
     stats = fit(pol, data, val, ImitationConfig(epochs=3, batch=8), torch.Generator().manual_seed(0))
     after = regret(pol, *val.tensors())
     assert after[1] == stats["val_regret"] and after[1] <= before[1] + 1e-12
+
+
+def test_local_labels_bound_the_exhaustive_ones():
+    """Local-search values are a max over a subset of the exhaustive one's assignments: never above it,
+    every pending row filled, started rows NaN; the local argmax's objective is its table's best; started
+    from the exhaustive optimum it keeps it."""
+    from dualgraph.baselines.oracle import assignment_values, local_assignment_values
+
+    for seed in range(4):
+        sc = generate_scenario(np.random.default_rng(seed), n_uavs=4, n_tasks=5, complexity=0.5)
+        tl = Timeline(sc)
+        best, q = assignment_values(sc, tl)
+        for refine in (0, 1):
+            arg, ql, sims = local_assignment_values(sc, tl, refine=refine)
+            assert sims < 4**5
+            assert not np.isnan(ql).any() and (ql <= q + 1e-12).all()
+            assert ql[np.arange(5), arg].min() == ql.max()
+        _, ql, _ = local_assignment_values(sc, tl, starts=[best], refine=0)
+        assert ql.max() == q.max()
+    # mid-episode: started tasks are not relabelled
+    from dualgraph.env import UAVTaskAllocationEnv
+    from dualgraph.rl.imitation import label_state
+
+    env = UAVTaskAllocationEnv(n_uavs=5, n_tasks=6)
+    env.reset(seed=3)
+    env.step(env.decision_to_action(DecisionRule("all", "aware").build(env.scenario, [0, 1, 2, 3, 4, 0])))
+    started = [m for m in range(6) if m not in env.timeline.unstarted]
+    w = (env.omega1, env.omega2)
+    _, ql = label_state(env.scenario, env.timeline, w, ("local", 0, 1))
+    _, q = label_state(env.scenario, env.timeline, w, ("exhaustive", 0, 0))
+    assert started and np.isnan(ql[started]).all() and np.isnan(q[started]).all()
+    pend = list(env.timeline.unstarted)
+    assert (ql[pend] <= q[pend] + 1e-12).all()
+    # at most exhaustive_upto pending tasks: the exhaustive values themselves
+    _, qe = label_state(env.scenario, env.timeline, w, ("local", len(pend), 1))
+    np.testing.assert_array_equal(qe, q)
+
+
+def test_local_labels_reject_bad_settings():
+    import pytest
+
+    from dualgraph.baselines.oracle import local_assignment_values
+    from dualgraph.rl.imitation import ImitationConfig
+
+    sc = generate_scenario(np.random.default_rng(0), n_uavs=3, n_tasks=2, complexity=0.5)
+    with pytest.raises(ValueError, match="max_sweeps"):
+        local_assignment_values(sc, max_sweeps=0)
+    with pytest.raises(ValueError, match="refine"):
+        local_assignment_values(sc, refine=-1)
+    with pytest.raises(ValueError, match="starts"):
+        local_assignment_values(sc, starts=[[0, 7]])
+    with pytest.raises(ValueError, match="labels"):
+        ImitationConfig(labels="greedy")
+    with pytest.raises(ValueError, match="exhaustive_upto"):
+        ImitationConfig(labels="local", exhaustive_upto=-1)

@@ -6,6 +6,7 @@ imitation_rounds: 2          # DAgger rounds after the expert round
 imitation_val_episodes: 100  # held-out episodes for the imitation model selection
 imitation_epochs: 30
 imitation_jobs: 2            # worker processes for the oracle labels
+imitation_labels: exhaustive  # "exhaustive" | "local" (local search for > 4 pending tasks; scripts/bench_labels.py)
 pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3

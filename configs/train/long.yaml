@@ -5,6 +5,7 @@ imitation_rounds: 3
 imitation_val_episodes: 150
 imitation_epochs: 30
 imitation_jobs: 2
+imitation_labels: exhaustive  # "exhaustive" | "local" (local search for > 4 pending tasks; scripts/bench_labels.py)
 pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3

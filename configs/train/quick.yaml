@@ -11,3 +11,4 @@ imitation_rounds: 1
 imitation_val_episodes: 10
 imitation_epochs: 3
 imitation_jobs: 1
+imitation_labels: exhaustive  # "exhaustive" | "local" (local search for > 4 pending tasks; scripts/bench_labels.py)

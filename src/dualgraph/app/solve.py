@@ -24,7 +24,13 @@ def _policy(args: argparse.Namespace) -> Method:
     except ValueError as e:
         raise ValidationError("--device", str(e).removeprefix("device: ")) from None
     return PolicyMethod.from_checkpoint(
-        args.checkpoint, mode="greedy", k=args.k, selector=args.selector, seed=args.seed, device=args.device
+        args.checkpoint,
+        mode="greedy",
+        k=args.k,
+        selector=args.selector,
+        seed=args.seed,
+        device=args.device,
+        plan=args.plan if args.plan != "auto" else ("epoch" if args.replan else "rollout"),
     )
 
 
@@ -89,6 +95,14 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="how the policy picks among K candidates: its predictor (the paper) or by simulating each",
     )
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="cpu", help="device of the policy")
+    p.add_argument(
+        "--plan",
+        choices=("auto", "epoch", "rollout"),
+        default="auto",
+        help="the policy's decision: 'epoch' = this epoch's (the paper); 'rollout' = the better (simulated) "
+        "of it and the policy's own episode played forward and compiled into one decision; 'auto' "
+        "(default) = rollout for the one decision at t = 0, epoch with --replan",
+    )
     p.add_argument(
         "--replan",
         action="store_true",

@@ -82,7 +82,11 @@ class _RateCache:
 
 def _play(job: _OracleJob, k: int, cache: _RateCache, est: dict | None = None):
     """The outcome of the k-th assignment under the job's rule, simulated to the end from its state."""
-    assign = job.assign(k)
+    return _play_assign(job, job.assign(k), cache, est)
+
+
+def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est: dict | None = None):
+    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, simulated to the end."""
     tl = fork_timeline(job.base)
     tl.apply(
         assign,
@@ -167,6 +171,15 @@ class Oracle(Method):
 STRONG_RULE = DecisionRule("all", "aware")  # the reference oracle's rule: every candidate link, aware split
 
 
+def _job(scenario: Scenario, timeline: Timeline | None, rule: DecisionRule, w_success: float, w_time: float):
+    base, pending, fixed = _state(scenario, timeline)
+    topo, rows = rule.table(scenario)
+    return _OracleJob(
+        scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
+        w_success, w_time, "allocate", "kkt",
+    )  # fmt: skip
+
+
 def assignment_values(
     scenario: Scenario,
     timeline: Timeline | None = None,
@@ -180,12 +193,8 @@ def assignment_values(
     The same enumeration and ordering as :class:`Oracle` (its argmax is the oracle's decision); the values
     label the imitation stage (:mod:`dualgraph.rl.imitation`). Shapes: ``Q`` ``[M, N]``.
     """
-    base, pending, fixed = _state(scenario, timeline)
-    topo, rows = rule.table(scenario)
-    job = _OracleJob(
-        scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
-        w_success, w_time, "allocate", "kkt",
-    )  # fmt: skip
+    job = _job(scenario, timeline, rule, w_success, w_time)
+    pending = job.pending
     n, p = scenario.n_uavs, len(pending)
     cache = _RateCache(job)
     obj = np.empty(n**p)
@@ -199,3 +208,91 @@ def assignment_values(
     for a, m in enumerate(pending):
         q[m] = table.max(axis=tuple(b for b in range(p) if b != a)) if p > 1 else table
     return job.assign(int(order[0])), q
+
+
+def local_assignment_values(
+    scenario: Scenario,
+    timeline: Timeline | None = None,
+    rule: DecisionRule = STRONG_RULE,
+    w_success: float = DEFAULT_WEIGHTS.success,
+    w_time: float = DEFAULT_WEIGHTS.time,
+    starts: Sequence[Sequence[int]] = (),
+    max_sweeps: int = 8,
+    refine: int = 1,
+) -> tuple[list[int], np.ndarray, int]:
+    """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
+    (change one pending task's UAV) from each start, under ``rule``.
+
+    Starts: ``starts`` (full assignments; started tasks keep their UAV) and always HEFT's assignment under the
+    same rule (every candidate link, ``aware`` split for the strong rule). ``Q[m, i]`` is the best objective
+    over every assignment *evaluated* with ``Y_m = i``: a max over a subset of the exhaustive one, so it
+    never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep around the local optimum
+    evaluates every single move, so each pending row is filled. Returns ``(assignment, Q, simulations)``;
+    the assignment is the best evaluated one by the oracle's key (objective, then makespan, then first
+    evaluated). ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the
+    same local search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
+    ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
+    """
+    from dualgraph.baselines.heft import HEFT
+
+    if max_sweeps < 1:
+        raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
+    if refine < 0:
+        raise ValueError(f"refine: must be >= 0, got {refine}")
+    job = _job(scenario, timeline, rule, w_success, w_time)
+    n = scenario.n_uavs
+    cache = _RateCache(job)
+    seen: dict[tuple[int, ...], tuple[float, float]] = {}
+
+    def value(a: tuple[int, ...]) -> tuple[float, float]:
+        v = seen.get(a)
+        if v is None:
+            out = _play_assign(job, a, cache)
+            v = seen[a] = (-objective(out, w_success, w_time), out.makespan)
+        return v
+
+    heft = HEFT(topology=rule.topology, splits=(rule.split,)).decide(scenario, timeline).assign
+    firsts = []
+    for st in (*starts, heft):
+        a = list(job.fixed)
+        for m in job.pending:
+            a[m] = int(st[m])
+        if not all(0 <= i < n for i in a):
+            raise ValueError(f"starts: UAV indices must be in [0, {n}), got {list(st)}")
+        firsts.append(tuple(a))
+
+    def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
+        best = value(cur)
+        for _ in range(sweeps):
+            move = None
+            for m in free:
+                for i in range(n):
+                    if i != cur[m]:
+                        a = cur[:m] + (i,) + cur[m + 1 :]
+                        v = value(a)
+                        if v < best:
+                            best, move = v, a
+            if move is None:
+                return
+            cur = move
+        for m in free:  # the sweep limit stopped it: evaluate every single move around the last point
+            for i in range(n):
+                value(cur[:m] + (i,) + cur[m + 1 :])
+
+    def best_with(m: int, i: int) -> tuple[int, ...]:
+        return min((kv for kv in seen.items() if kv[0][m] == i), key=lambda kv: kv[1])[0]
+
+    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
+        descend(cur, max_sweeps, job.pending)
+    if refine and len(job.pending) > 1:
+        for m in job.pending:
+            others = [k for k in job.pending if k != m]
+            for i in range(n):
+                descend(best_with(m, i), refine, others)
+    q = np.full((scenario.n_tasks, n), np.nan)
+    for a, (negobj, _) in seen.items():
+        for m in job.pending:
+            if not q[m, a[m]] >= -negobj:  # NaN or lower
+                q[m, a[m]] = -negobj
+    arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
+    return list(arg), q, len(seen)

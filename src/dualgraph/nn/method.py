@@ -155,6 +155,9 @@ def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | N
     return Decision.from_arrays(assign, adj, x)
 
 
+PLANS = ("epoch", "rollout")
+
+
 class PolicyMethod(Method):
     """Decide with a :class:`DualGraphPolicy`.
 
@@ -170,6 +173,14 @@ class PolicyMethod(Method):
         threads: torch intra-op threads while deciding (default :data:`~dualgraph.nn.policy.INFERENCE_THREADS`
             = 1, fastest for these small graphs and robust on a busy machine; restored after each decision);
             None leaves torch's setting (``torch.set_num_threads``) alone.
+        plan: ``"epoch"`` (default, the paper: the decision of this epoch) or ``"rollout"`` (beyond the
+            paper, for a decision that is held to the end, e.g. one-shot ``solve``): the policy also plays its
+            own episode forward from the current state on a copy of the timeline (re-deciding the pending
+            tasks at each decision epoch, as the env does) and compiles it into one decision: each task keeps
+            the UAV and split it had when its sensing started, over the union of the epochs' links. The
+            epoch decision and the compiled plan are both simulated to the end, held fixed; the better
+            (objective, then makespan; ties to the epoch decision) is returned. Costs one policy episode
+            (about M forwards) and two simulations per decision.
     """
 
     def __init__(
@@ -183,15 +194,18 @@ class PolicyMethod(Method):
         omega: tuple[float, float] = (DEFAULT_WEIGHTS.success, DEFAULT_WEIGHTS.time),
         device: str | None = None,
         threads: int | None = INFERENCE_THREADS,
+        plan: str = "epoch",
     ):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
             raise ValueError(f"threads: must be a positive int or None, got {threads!r}")
         if selector not in ("predictor", "simulator"):
             raise ValueError(f"selector: must be 'predictor' or 'simulator', got {selector!r}")
+        if plan not in PLANS:
+            raise ValueError(f"plan: must be one of {PLANS}, got {plan!r}")
         if device is not None:
             policy = policy.to(resolve_device(device))
         self.policy, self.mode, self.k, self.selector, self.name = policy.eval(), mode, k, selector, name
-        self.omega, self.threads = omega, threads
+        self.omega, self.threads, self.plan = omega, threads, plan
         self.gen = torch.Generator().manual_seed(seed)
 
     @classmethod
@@ -205,7 +219,37 @@ class PolicyMethod(Method):
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         with torch_threads(self.threads):
+            if self.plan == "rollout":
+                return self._rollout(scenario, timeline)
             return self._decide(scenario, timeline)
+
+    def _held(self, scenario: Scenario, tl: Timeline, dec: Decision) -> tuple[float, float]:
+        """``(objective, -makespan)`` of ``dec`` simulated to the end from ``tl``, held fixed."""
+        from dualgraph.physics.allocation import allocate
+        from dualgraph.physics.objective import objective
+
+        twin = tl.fork()
+        twin.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, twin.unstarted)).rates)
+        twin.run()
+        out = twin.outcome()
+        return objective(out, *self.omega), -out.makespan
+
+    def _rollout(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
+        """``plan="rollout"``: the better of this epoch's decision and the policy's own episode compiled
+        into one decision (see the class docstring)."""
+        from dualgraph.physics.allocation import allocate
+
+        tl0 = timeline if timeline is not None else Timeline(scenario)
+        first = dec = self._decide(scenario, timeline)
+        tl, links = tl0.fork(), set(first.topology)
+        while True:
+            tl.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, tl.unstarted)).rates)
+            if tl.run(stop_at_epoch=True):
+                break
+            dec = self._decide(scenario, tl)
+            links |= set(dec.topology)
+        plan = Decision(assign=tuple(tl.assign), topology=tuple(sorted(links)), split=tuple(tl.split))
+        return plan if self._held(scenario, tl0, plan) > self._held(scenario, tl0, first) else first
 
     def _decide(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         tl = timeline if timeline is not None else Timeline(scenario)
@@ -214,20 +258,13 @@ class PolicyMethod(Method):
         if self.selector == "predictor" or self.k <= 1:
             act, _ = self.policy.act(obs, mode=self.mode, k=self.k, generator=self.gen)
             return actions_to_decision(act, scenario, timeline)
-        from dualgraph.physics.allocation import allocate
-        from dualgraph.physics.objective import objective
-
         g = obs_to_batch(obs, self.policy.device)
         with torch.no_grad():
             cands, _, _ = self.policy.candidates(g, self.policy.encode(g), self.mode, self.k, self.gen)
         best, best_key = None, None
         for q in range(self.k):
             dec = actions_to_decision(cands.index(slice(q, q + 1)), scenario, timeline)
-            twin = tl.fork()
-            twin.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, tl.unstarted)).rates)
-            twin.run()
-            out = twin.outcome()
-            key = (objective(out, *self.omega), -out.makespan)
+            key = self._held(scenario, tl, dec)
             if best_key is None or key > best_key:
                 best, best_key = dec, key
         return best

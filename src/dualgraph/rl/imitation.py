@@ -11,6 +11,12 @@ argmax. The topology head is fitted to keep every candidate link (the oracle's).
 Round 0 plays the oracle's own decisions; each DAgger round plays the current policy (sampled decisions)
 and labels the states it visits with the oracle (Ross et al., 2011), so the policy learns to recover from
 its own mistakes. The weights with the lowest regret on held-out states are kept.
+
+``labels="local"`` replaces the exhaustive values of states with more than ``exhaustive_upto`` pending tasks
+by a local search's (:func:`dualgraph.baselines.oracle.local_assignment_values`: single-task moves from
+HEFT's assignment and from the previous epoch's label, then one refining sweep per (m, i)); at N = 5 it
+costs ~17x fewer simulations at 6 pending tasks (``scripts/bench_labels.py``). The held-out states keep
+exhaustive labels, so model selection and the reported regret are measured against the true oracle.
 """
 
 from __future__ import annotations
@@ -42,6 +48,34 @@ class ImitationConfig:
     tau: float = 0.05  # temperature of the soft target, in objective units (0.05 = 1 s of makespan)
     topology_coef: float = 0.1
     jobs: int = 2  # worker processes for the oracle labels
+    labels: str = "exhaustive"  # "exhaustive" | "local": training labels (validation labels stay exhaustive)
+    exhaustive_upto: int = 4  # labels="local": states with at most this many pending tasks stay exhaustive
+    refine: int = 1  # labels="local": sweeps per (m, i) row value (local_assignment_values)
+
+    def __post_init__(self) -> None:
+        if self.labels not in LABELS:
+            raise ValueError(f"labels: must be one of {LABELS}, got {self.labels!r}")
+        if self.exhaustive_upto < 0 or self.refine < 0:
+            raise ValueError(
+                f"exhaustive_upto / refine: must be >= 0, got {self.exhaustive_upto} / {self.refine}"
+            )
+
+
+LABELS = ("exhaustive", "local")
+
+
+def label_state(scenario, timeline, w: tuple[float, float], labels: tuple[str, int, int], start=None):
+    """``(assignment, Q [M, N])`` of one state: the exhaustive oracle's values, or (``labels[0] == "local"``
+    and more than ``labels[1]`` pending tasks) the local search's (:func:`local_assignment_values`, refine
+    ``labels[2]``, started from HEFT and ``start`` if given)."""
+    from dualgraph.baselines.oracle import STRONG_RULE, assignment_values, local_assignment_values
+
+    kind, upto, refine = labels
+    if kind == "exhaustive" or len(timeline.unstarted) <= upto:
+        return assignment_values(scenario, timeline, STRONG_RULE, *w)
+    starts = () if start is None else (start,)
+    best, q, _ = local_assignment_values(scenario, timeline, STRONG_RULE, *w, starts=starts, refine=refine)
+    return best, q
 
 
 @dataclass
@@ -64,14 +98,12 @@ class Labelled:
 
 def _collect(args: tuple) -> Labelled:
     """Worker: play ``seeds`` (one episode each) with the oracle (``state is None``) or the policy."""
-    env_kwargs, seeds, state, torch_seed = args
+    env_kwargs, seeds, state, torch_seed, labels = args
     torch.set_num_threads(1)
-    from dualgraph.baselines.oracle import assignment_values
-    from dualgraph.baselines.rules import DecisionRule
+    from dualgraph.baselines.oracle import STRONG_RULE as rule
     from dualgraph.env import UAVTaskAllocationEnv
 
     env = UAVTaskAllocationEnv(**env_kwargs)
-    rule = DecisionRule("all", "aware")
     pol = None
     if state is not None:
         pol = DualGraphPolicy(PolicyConfig(**state[0]))
@@ -82,9 +114,9 @@ def _collect(args: tuple) -> Labelled:
     out = Labelled([], [])
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
-        done = False
+        done, best = False, None
         while not done:
-            best, q = assignment_values(env.scenario, env.timeline, rule, *w)
+            best, q = label_state(env.scenario, env.timeline, w, labels, start=best)
             qq = np.full(obs["started_uav"].shape, np.nan, dtype=np.float32)  # [M_max, N_max]
             qq[: q.shape[0], : q.shape[1]] = q
             out.obs.append(obs)
@@ -99,15 +131,21 @@ def _collect(args: tuple) -> Labelled:
 
 
 def collect(
-    env_kwargs: dict[str, Any], seeds: list[int], policy: DualGraphPolicy | None, jobs: int, torch_seed: int
+    env_kwargs: dict[str, Any],
+    seeds: list[int],
+    policy: DualGraphPolicy | None,
+    jobs: int,
+    torch_seed: int,
+    labels: tuple[str, int, int] = ("exhaustive", 0, 0),
 ) -> Labelled:
-    """Oracle-labelled states of one episode per seed, played by the oracle or by ``policy``."""
+    """Oracle-labelled states of one episode per seed, played by the oracle or by ``policy``; ``labels`` as
+    in :func:`label_state`."""
     kw = {k: v for k, v in env_kwargs.items() if k != "predictor_labels"}
     state = None
     if policy is not None:
         state = (asdict(policy.config), {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()})
     chunks = [seeds[i::jobs] for i in range(jobs) if seeds[i::jobs]]
-    args = [(kw, c, state, torch_seed + i) for i, c in enumerate(chunks)]
+    args = [(kw, c, state, torch_seed + i, labels) for i, c in enumerate(chunks)]
     if jobs <= 1:
         parts = [_collect(a) for a in args]
     else:
@@ -210,7 +248,8 @@ def imitate(
     for r in range(1 + cfg.rounds):
         lo = cfg.val_episodes + r * cfg.episodes
         played_by = None if r == 0 else policy
-        data = data + collect(env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo)
+        labels = (cfg.labels, cfg.exhaustive_upto, cfg.refine)
+        data = data + collect(env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo, labels)
         stats = fit(policy, data, val, cfg, gen, log=log, step0=r * cfg.epochs)
         stats.update(round=r, states=len(data), val_states=len(val), wall_s=time.perf_counter() - t0)
         history.append(stats)

@@ -49,6 +49,7 @@ class TrainConfig:
     imitation_val_episodes: int = 100
     imitation_epochs: int = 30
     imitation_jobs: int = 2
+    imitation_labels: str = "exhaustive"  # "exhaustive" | "local" (ImitationConfig.labels)
     assign_updates: int = 60
     joint_updates: int = 120
     final_topology: str = "learn"  # stage-3 topology head: "learn" | "all"
@@ -183,6 +184,7 @@ class Trainer:
             val_episodes=tc.imitation_val_episodes,
             epochs=tc.imitation_epochs,
             jobs=tc.imitation_jobs,
+            labels=tc.imitation_labels,
         )
         bar = self._bar(1 + cfg.rounds, "stage 0: imitation of the strong oracle")
 
