@@ -30,7 +30,7 @@ import torch
 
 from dualgraph.baselines import make_method
 from dualgraph.evaluation import aggregate, eval_seeds, evaluate, mean_ci, write_csv
-from dualgraph.nn.method import PolicyMethod
+from dualgraph.nn.method import PLANS, PolicyMethod
 
 REFERENCES = ("greedy", "heft", "heft_all")
 
@@ -41,14 +41,15 @@ class UsageError(Exception):
 
 def parse_mode(spec: str) -> tuple[str, int, str, str]:
     """``MODE:K:SELECTOR[:PLAN]`` → ``(mode, k, selector, plan)``, each checked (PLAN: ``epoch``, the
-    default, or ``rollout``: :class:`~dualgraph.nn.method.PolicyMethod`'s ``plan``)."""
+    default, ``rollout``, ``search`` or ``search_heft``: :class:`~dualgraph.nn.method.PolicyMethod`'s
+    ``plan``)."""
     parts = spec.split(":")
     if len(parts) not in (3, 4):
         raise UsageError(f"--modes: {spec!r} is not MODE:K:SELECTOR[:PLAN] (e.g. greedy:1:predictor)")
     mode, k, sel = parts[:3]
     plan = parts[3] if len(parts) == 4 else "epoch"
-    if plan not in ("epoch", "rollout"):
-        raise UsageError(f"--modes: {spec!r}: PLAN must be epoch or rollout, got {plan!r}")
+    if plan not in PLANS:
+        raise UsageError(f"--modes: {spec!r}: PLAN must be one of {', '.join(PLANS)}, got {plan!r}")
     if mode not in ("greedy", "sample"):
         raise UsageError(f"--modes: {spec!r}: MODE must be greedy or sample, got {mode!r}")
     if not k.isdigit() or int(k) < 1:
@@ -107,7 +108,7 @@ def run(argv: list[str] | None = None) -> int:
         nargs="+",
         default=["greedy:1:predictor", "greedy:4:predictor", "sample:4:predictor", "greedy:16:simulator"],
         help="MODE:K:SELECTOR[:PLAN] with MODE greedy|sample, SELECTOR predictor|simulator, PLAN "
-        "epoch (default) | rollout",
+        "epoch (default) | rollout | search | search_heft",
     )
     ap.add_argument("--baselines", nargs="+", default=["greedy", "heft", "heft_all"])
     ap.add_argument("--no-oracle", action="store_true", help="skip both oracles (the slowest rows)")
@@ -140,7 +141,7 @@ def run(argv: list[str] | None = None) -> int:
     for ck, pol in policies.items():
         tag = "" if len(args.checkpoint) == 1 else f"{Path(ck).stem}:"
         for mode, k, sel, plan in modes:
-            name = f"{tag}policy[{mode},K={k},{sel[:4]}{',rollout' if plan == 'rollout' else ''}]"
+            name = f"{tag}policy[{mode},K={k},{sel[:4]}{'' if plan == 'epoch' else ',' + plan}]"
             methods[name] = PolicyMethod(pol, mode=mode, k=k, selector=sel, plan=plan)
     for name in args.baselines:
         methods[name] = baselines[name]

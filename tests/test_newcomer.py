@@ -468,3 +468,26 @@ def test_rollout_plan_mid_episode_keeps_started_tasks(policy):
     assert started and all(dec.assign[m] == tl.assign[m] for m in started)
     with pytest.raises(ValueError, match="plan"):
         PolicyMethod(policy, plan="lookahead")
+
+
+def test_search_plans_improve_on_the_epoch_decision(policy):
+    """``plan="search"``: held to the end, never worse than the epoch decision; ``search_heft`` (the same
+    search also from HEFT's start) never worse than either the epoch decision or the ``local_search``
+    baseline (which searches from HEFT's start alone)."""
+    from dualgraph import generate_scenario
+    from dualgraph.baselines import make_method
+    from dualgraph.nn.method import PolicyMethod
+    from dualgraph.physics.timeline import Timeline
+
+    epoch, srch = PolicyMethod(policy), PolicyMethod(policy, plan="search")
+    both, ls = PolicyMethod(policy, plan="search_heft"), make_method("local_search")
+    better = 0
+    for seed in range(4):
+        sc = generate_scenario(np.random.default_rng(seed), n_uavs=5, n_tasks=5, complexity=0.5)
+        tl = Timeline(sc)
+        a, b, c, d = epoch.decide(sc), srch.decide(sc), both.decide(sc), ls.decide(sc)
+        b.validate(sc)
+        assert srch._held(sc, tl, b) >= srch._held(sc, tl, a)
+        assert both._held(sc, tl, c) >= max(both._held(sc, tl, a), both._held(sc, tl, d))
+        better += srch._held(sc, tl, b) > srch._held(sc, tl, a)
+    assert better >= 1

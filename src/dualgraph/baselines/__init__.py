@@ -1,5 +1,6 @@
 """Non-learning baselines (DESIGN.md §7): Greedy (paper), nearest distance, resource priority, random,
-HEFT-style list scheduling and an exhaustive-assignment oracle. numpy only (no torch / gymnasium).
+HEFT-style list scheduling, HEFT + local search and an exhaustive-assignment oracle. numpy only (no torch /
+gymnasium).
 
 One interface: a method has a ``name`` and ``decide(scenario, timeline=None) -> Decision``. ``timeline=None``
 is the t = 0 state; otherwise the method decides the pending tasks ``timeline.unstarted`` from the state at
@@ -51,7 +52,9 @@ Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines.rul
   and the aware split** (:data:`~dualgraph.baselines.oracle.STRONG_RULE`; the best fixed rule measured, 9.7 %
   below the Greedy-rule oracle on M = 1..6); ``oracle_greedy`` is the earlier one (Greedy's scored topology
   and mean split, the ``Oracle`` of the committed sweep results). ``heft_all`` is HEFT on every candidate
-  link (stronger than HEFT's scored topology on the test grid).
+  link (stronger than HEFT's scored topology on the test grid). ``local_search`` (:class:`LocalSearch`,
+  beyond the paper) starts from HEFT's assignment under the reference oracle's rule and applies
+  best-improvement single-task moves, each scored by a simulation to the end.
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ from typing import Any
 from dualgraph.baselines.base import EVALUATORS, METHOD_NAMES, RATE_MODES, Method, show_progress
 from dualgraph.baselines.greedy import Greedy
 from dualgraph.baselines.heft import HEFT
-from dualgraph.baselines.oracle import STRONG_RULE, Oracle
+from dualgraph.baselines.oracle import STRONG_RULE, LocalSearch, Oracle
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.baselines.simple import Nearest, RandomBaseline, ResourcePriority
 from dualgraph.physics.objective import objective
@@ -73,6 +76,7 @@ __all__ = [
     "RATE_MODES",
     "DecisionRule",
     "Greedy",
+    "LocalSearch",
     "Method",
     "Nearest",
     "Oracle",
@@ -94,6 +98,7 @@ def make_method(name: str, **kwargs: Any) -> Method:
         "random": RandomBaseline,
         "heft": HEFT,
         "heft_all": HEFT,
+        "local_search": LocalSearch,
         "oracle": Oracle,
         "oracle_greedy": Oracle,
     }

@@ -26,7 +26,9 @@ from dualgraph.physics.decision import Decision
 from dualgraph.physics.scenario import Scenario, TaskCol, UavCol
 from dualgraph.physics.timeline import Timeline
 
-METHOD_NAMES = ("greedy", "nearest", "resource", "random", "heft", "heft_all", "oracle", "oracle_greedy")
+METHOD_NAMES = (
+    "greedy", "nearest", "resource", "random", "heft", "heft_all", "local_search", "oracle", "oracle_greedy",
+)  # fmt: skip
 RATE_MODES = ("estimate", "allocate")
 
 

@@ -219,17 +219,18 @@ def local_assignment_values(
     starts: Sequence[Sequence[int]] = (),
     max_sweeps: int = 8,
     refine: int = 1,
+    heft_start: bool = True,
 ) -> tuple[list[int], np.ndarray, int]:
     """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
     (change one pending task's UAV) from each start, under ``rule``.
 
-    Starts: ``starts`` (full assignments; started tasks keep their UAV) and always HEFT's assignment under the
-    same rule (every candidate link, ``aware`` split for the strong rule). ``Q[m, i]`` is the best objective
-    over every assignment *evaluated* with ``Y_m = i``: a max over a subset of the exhaustive one, so it
-    never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep around the local optimum
-    evaluates every single move, so each pending row is filled. Returns ``(assignment, Q, simulations)``;
-    the assignment is the best evaluated one by the oracle's key (objective, then makespan, then first
-    evaluated). ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the
+    Starts: ``starts`` (full assignments; started tasks keep their UAV) and (``heft_start``) HEFT's
+    assignment under the same rule (every candidate link, ``aware`` split for the strong rule). ``Q[m, i]``
+    is the best objective over every assignment *evaluated* with ``Y_m = i``: a max over a subset of the
+    exhaustive one, so it never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep
+    around the local optimum evaluates every single move, so each pending row is filled. Returns
+    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's key
+    (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the
     same local search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
     ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
     """
@@ -251,9 +252,15 @@ def local_assignment_values(
             v = seen[a] = (-objective(out, w_success, w_time), out.makespan)
         return v
 
-    heft = HEFT(topology=rule.topology, splits=(rule.split,)).decide(scenario, timeline).assign
+    if not starts and not heft_start:
+        raise ValueError("starts: give at least one start when heft_start is False")
+    heft = (
+        [HEFT(topology=rule.topology, splits=(rule.split,)).decide(scenario, timeline).assign]
+        if heft_start
+        else []
+    )
     firsts = []
-    for st in (*starts, heft):
+    for st in (*starts, *heft):
         a = list(job.fixed)
         for m in job.pending:
             a[m] = int(st[m])
@@ -296,3 +303,34 @@ def local_assignment_values(
                 q[m, a[m]] = -negobj
     arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
     return list(arg), q, len(seen)
+
+
+class LocalSearch(Method):
+    """HEFT's assignment improved by local search (beyond the paper; a stronger baseline than HEFT).
+
+    :func:`local_assignment_values` under ``rule`` (default the reference oracle's: every candidate link and
+    the ``aware`` split) from HEFT's assignment under the same rule: best-improvement single-task moves, each
+    scored by simulating the decision to the end from the current state, until none improves or
+    ``max_sweeps``. About ``sweeps x P (N - 1)`` simulations per decision (tens of ms at N = 5, M = 6).
+
+    Args:
+        rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective.
+    """
+
+    name = "local_search"
+
+    def __init__(
+        self,
+        rule: DecisionRule | None = None,
+        max_sweeps: int = 8,
+        w_success: float = DEFAULT_WEIGHTS.success,
+        w_time: float = DEFAULT_WEIGHTS.time,
+    ):
+        self.rule = rule or STRONG_RULE
+        self.max_sweeps, self.w_success, self.w_time = max_sweeps, w_success, w_time
+
+    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        best, _, _ = local_assignment_values(
+            scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0
+        )
+        return self.rule.build(scenario, best)

@@ -155,7 +155,7 @@ def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | N
     return Decision.from_arrays(assign, adj, x)
 
 
-PLANS = ("epoch", "rollout")
+PLANS = ("epoch", "rollout", "search", "search_heft")
 
 
 class PolicyMethod(Method):
@@ -180,7 +180,11 @@ class PolicyMethod(Method):
             the UAV and split it had when its sensing started, over the union of the epochs' links. The
             epoch decision and the compiled plan are both simulated to the end, held fixed; the better
             (objective, then makespan; ties to the epoch decision) is returned. Costs one policy episode
-            (about M forwards) and two simulations per decision.
+            (about M forwards) and two simulations per decision. ``"search"`` (beyond the paper): the epoch
+            decision's assignment improved by :func:`~dualgraph.baselines.oracle.local_assignment_values`
+            (single-task moves under the reference oracle's rule, every candidate link and the aware split,
+            each simulated to the end); the better of it and the epoch decision (with the policy's own X) is
+            returned. ``"search_heft"``: the same search also started from HEFT's assignment.
     """
 
     def __init__(
@@ -221,7 +225,22 @@ class PolicyMethod(Method):
         with torch_threads(self.threads):
             if self.plan == "rollout":
                 return self._rollout(scenario, timeline)
+            if self.plan in ("search", "search_heft"):
+                return self._search(scenario, timeline)
             return self._decide(scenario, timeline)
+
+    def _search(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
+        """``plan="search"`` / ``"search_heft"``: local search from the epoch decision (class docstring)."""
+        from dualgraph.baselines.oracle import STRONG_RULE, local_assignment_values
+
+        own = self._decide(scenario, timeline)
+        best, _, _ = local_assignment_values(
+            scenario, timeline, STRONG_RULE, *self.omega, starts=[own.assign], refine=0,
+            heft_start=self.plan == "search_heft",
+        )  # fmt: skip
+        found = STRONG_RULE.build(scenario, best)
+        tl0 = timeline if timeline is not None else Timeline(scenario)
+        return found if self._held(scenario, tl0, found) > self._held(scenario, tl0, own) else own
 
     def _held(self, scenario: Scenario, tl: Timeline, dec: Decision) -> tuple[float, float]:
         """``(objective, -makespan)`` of ``dec`` simulated to the end from ``tl``, held fixed."""
