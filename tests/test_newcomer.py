@@ -239,6 +239,8 @@ def test_evaluate_refuses_to_overwrite_and_bad_arguments(tmp_path, capsys):
     assert out.read_text() == "committed\n"
     line = _evaluate_in_process(capsys, "--checkpoint", str(CKPT), "--modes", "greedy:x:predictor")
     assert "--modes" in line and "K must be" in line
+    line = _evaluate_in_process(capsys, "--checkpoint", str(CKPT), "--modes", "greedy:1:predictor:ahead")
+    assert "--modes" in line and "PLAN must be" in line and "rollout" in line
     line = _evaluate_in_process(
         capsys, "--checkpoint", str(CKPT), "--baselines", "nope", "--out", str(out) + "2"
     )

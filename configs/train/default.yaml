@@ -1,12 +1,12 @@
 # The default recipe's budget: imitation (expert round + 2 DAgger rounds), predictor pretraining and a
-# short joint RL stage, <= 15 min on a 2-core machine (README "Learning" has the measured wall time).
+# short joint RL stage, <= 15 min on a 2-core machine (664 s measured with local-search labels).
 _target_: dualgraph.rl.stages.TrainConfig
 imitation_episodes: 1500     # per round (oracle-labelled episodes, N = 5, M = 1..6)
 imitation_rounds: 2          # DAgger rounds after the expert round
 imitation_val_episodes: 100  # held-out episodes for the imitation model selection
 imitation_epochs: 30
 imitation_jobs: 2            # worker processes for the oracle labels
-imitation_labels: exhaustive  # "exhaustive" | "local" (local search for > 4 pending tasks; scripts/bench_labels.py)
+imitation_labels: local     # local search above 4 pending tasks (README "Learning"); exhaustive: the earlier labels
 pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3
