@@ -48,11 +48,12 @@ algo:
   group_size: 4
 train:
   _target_: dualgraph.rl.stages.TrainConfig
-  imitation_episodes: 2000
-  imitation_rounds: 3
+  imitation_episodes: 3000
+  imitation_rounds: 4
   imitation_val_episodes: 150
   imitation_epochs: 30
   imitation_jobs: 2
+  imitation_labels: local
   pretrain_rollouts: 8
   pretrain_epochs: 20
   pretrain_lr: 0.001
@@ -69,7 +70,7 @@ split: learn
 topology: learn
 resume: null
 save_to: null
-progress: false
+progress: true
 device: auto
 torch_threads: 1
 eval:

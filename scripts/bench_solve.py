@@ -6,7 +6,7 @@ Writes ``--per-cell`` scenario files per (M, complexity) cell (M = 1..6, C in {0
 seeds ``--seed0 + k`` (default 20,000,000: neither training nor test seeds) with ``python -m dualgraph
 scenario`` semantics, decides each with ``solve_files`` once at t = 0 and with ``replan=True`` (the policy
 also with ``plan="rollout"``: its own episode compiled into one decision), and prints
-mean makespan and completed tasks per method with the paired makespan difference to HEFT (95 % CI).
+mean makespan and completed tasks per method with the paired differences to HEFT (95 % CI).
 """
 
 from __future__ import annotations
@@ -60,12 +60,16 @@ def main() -> None:
                     lines = solve_files(files, name, replan=replan)
                 res[name] = [(ln["outcome"]["makespan"], ln["outcome"]["n_success"]) for ln in lines]
             print(f"== solve{' --replan' if replan else ''}: {len(files)} fresh scenario files")
-            print(f"{'method':<16}{'makespan (s)':>14}{'completed':>11}{'Δ makespan vs heft':>26}")
+            print(
+                f"{'method':<16}{'makespan (s)':>14}{'completed':>11}{'Δ makespan vs heft':>26}"
+                f"{'Δ completed vs heft':>26}"
+            )
             for name, v in res.items():
                 d = mean_ci([a[0] - b[0] for a, b in zip(v, res["heft"], strict=True)])
+                dc = mean_ci([a[1] - b[1] for a, b in zip(v, res["heft"], strict=True)])
                 print(
                     f"{name:<16}{np.mean([x[0] for x in v]):>14.3f}{np.mean([x[1] for x in v]):>11.3f}"
-                    f"{d[0]:>18.3f} ± {d[1]:.3f}"
+                    f"{d[0]:>18.3f} ± {d[1]:.3f}{dc[0]:>18.3f} ± {dc[1]:.3f}"
                 )
 
 

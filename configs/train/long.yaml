@@ -1,11 +1,12 @@
-# A longer budget of the default recipe (<= 60 min on 2 cores): more imitation data and DAgger rounds.
+# A longer budget of the default recipe (<= 60 min on 2 cores: 2,937 s measured): more imitation data and
+# DAgger rounds, local-search labels. checkpoints/default.pt is its output (seed 0).
 _target_: dualgraph.rl.stages.TrainConfig
-imitation_episodes: 2000
-imitation_rounds: 3
+imitation_episodes: 3000
+imitation_rounds: 4
 imitation_val_episodes: 150
 imitation_epochs: 30
 imitation_jobs: 2
-imitation_labels: exhaustive  # "exhaustive" | "local" (local search for > 4 pending tasks; scripts/bench_labels.py)
+imitation_labels: local      # local search above 4 pending tasks; exhaustive: the earlier labels (2,000 x 3 rounds then)
 pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3

@@ -230,9 +230,10 @@ def local_assignment_values(
     exhaustive one, so it never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep
     around the local optimum evaluates every single move, so each pending row is filled. Returns
     ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's key
-    (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the
-    same local search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
-    ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
+    (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for
+    each (m, i), up to ``refine`` sweeps of the same local search over the other tasks with ``Y_m = i``
+    pinned, from the best evaluated assignment with ``Y_m = i``. About
+    ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
     """
     from dualgraph.baselines.heft import HEFT
 
