@@ -21,6 +21,7 @@ bench:
     methods: [proposed, heft, greedy]
     checkpoint: checkpoints/default.pt
     frame_size: 0.5
+    plan: rollout           # the policy's decision (PolicyMethod plan): epoch | rollout, as one-shot `solve`
 
 variants:
   sim3d: {label: 3-D simulation, methods: [], learned: false, seeds: [0]}

@@ -16,13 +16,16 @@ if TYPE_CHECKING:
     from dualgraph.physics.timeline import Outcome
 
 
-def decide(scenario: Scenario, method: str, checkpoint: str | None) -> tuple[Decision, str]:
+def decide(
+    scenario: Scenario, method: str, checkpoint: str | None, plan: str = "rollout"
+) -> tuple[Decision, str]:
     """The decision and a label saying where it came from: the trained policy when ``checkpoint`` is given
-    (greedy decision, K = 1), else the baseline ``method`` (Greedy by default)."""
+    (greedy decision, K = 1, with ``plan``: the plan is flown as decided at t = 0, so ``rollout`` as in
+    one-shot ``solve``), else the baseline ``method`` (Greedy by default)."""
     if checkpoint is not None:
         from dualgraph.nn.method import PolicyMethod  # torch only when a policy is asked for
 
-        policy = PolicyMethod.from_checkpoint(checkpoint, mode="greedy", k=1)
+        policy = PolicyMethod.from_checkpoint(checkpoint, mode="greedy", k=1, plan=plan)
         return policy.decide(scenario), f"policy {checkpoint}"
     from dualgraph.baselines import make_method
 

@@ -41,8 +41,9 @@ SUMMARY_FIELDS = (
 @dataclass(frozen=True)
 class Sweep:
     """The experiment's grid: ``n_uavs``, ``n_tasks``, the ``complexity`` values, ``n_seeds`` scenarios from
-    ``seed0``, the ``methods`` (``proposed`` is the ``checkpoint``'s policy, others dualgraph.baselines
-    names) and the frame size (Mbit)."""
+    ``seed0``, the ``methods`` (``proposed`` is the ``checkpoint``'s policy deciding with ``plan``: a
+    plan held to the end, so ``rollout`` as in one-shot ``solve``; others dualgraph.baselines names) and
+    the frame size (Mbit)."""
 
     n_uavs: int = 5
     n_tasks: int = 6
@@ -52,6 +53,7 @@ class Sweep:
     methods: tuple[str, ...] = ("proposed", "heft", "greedy")
     checkpoint: str = "checkpoints/default.pt"
     frame_size: float = 0.5
+    plan: str = "rollout"
 
     def __post_init__(self) -> None:
         if self.n_uavs < 1 or self.n_tasks < 1:
@@ -73,7 +75,7 @@ def _methods(sweep: Sweep) -> dict[str, Any]:
         if name == "proposed":
             from dualgraph.nn.method import PolicyMethod
 
-            out[name] = PolicyMethod.from_checkpoint(sweep.checkpoint, mode="greedy", k=1)
+            out[name] = PolicyMethod.from_checkpoint(sweep.checkpoint, mode="greedy", k=1, plan=sweep.plan)
         else:
             out[name] = make_method(name)
     return out
