@@ -218,6 +218,10 @@ def test_local_labels_reject_bad_settings():
         local_assignment_values(sc, refine=-1)
     with pytest.raises(ValueError, match="starts"):
         local_assignment_values(sc, starts=[[0, 7]])
+    with pytest.raises(ValueError, match="starts: each start assigns all 2 tasks"):
+        local_assignment_values(sc, starts=[[0]])
+    with pytest.raises(ValueError, match="starts"):
+        local_assignment_values(sc, heft_start=False)
     with pytest.raises(ValueError, match="labels"):
         ImitationConfig(labels="greedy")
     with pytest.raises(ValueError, match="exhaustive_upto"):

@@ -262,6 +262,10 @@ def local_assignment_values(
     )
     firsts = []
     for st in (*starts, *heft):
+        if len(st) != scenario.n_tasks:
+            raise ValueError(
+                f"starts: each start assigns all {scenario.n_tasks} tasks, got {len(st)} entries"
+            )
         a = list(job.fixed)
         for m in job.pending:
             a[m] = int(st[m])
