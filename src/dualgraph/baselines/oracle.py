@@ -151,13 +151,8 @@ class Oracle(Method):
                 f"n_tasks: the oracle enumerates N^M assignments and accepts M <= {self.max_tasks} "
                 f"(max_tasks), got {scenario.n_tasks}"
             )
-        base, pending, fixed = _state(scenario, timeline)
-        topo, rows = self.rule.table(scenario)
-        job = _OracleJob(
-            scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
-            self.w_success, self.w_time, self.rates, self.allocator,
-        )  # fmt: skip
-        total = scenario.n_uavs ** len(pending)
+        job = _job(scenario, timeline, self.rule, self.w_success, self.w_time, self.rates, self.allocator)
+        total = scenario.n_uavs ** len(job.pending)
         if self.n_jobs == 1 or total < 2 * self.n_jobs:
             best = _oracle_chunk(job, 0, total)
         else:
@@ -165,18 +160,27 @@ class Oracle(Method):
             bounds = [total * c // n_chunks for c in range(n_chunks + 1)]
             with ProcessPoolExecutor(max_workers=self.n_jobs) as ex:
                 best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:]))
-        return _decision(topo, rows, job.assign(best[2]))
+        return _decision(job.topo, list(job.rows), job.assign(best[2]))
 
 
 STRONG_RULE = DecisionRule("all", "aware")  # the reference oracle's rule: every candidate link, aware split
 
 
-def _job(scenario: Scenario, timeline: Timeline | None, rule: DecisionRule, w_success: float, w_time: float):
+def _job(
+    scenario: Scenario,
+    timeline: Timeline | None,
+    rule: DecisionRule,
+    w_success: float,
+    w_time: float,
+    rates: str = "allocate",
+    allocator: str = "kkt",
+) -> _OracleJob:
+    """The search state of one decision: the timeline, pending / fixed tasks and ``rule``'s table."""
     base, pending, fixed = _state(scenario, timeline)
     topo, rows = rule.table(scenario)
     return _OracleJob(
         scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
-        w_success, w_time, "allocate", "kkt",
+        w_success, w_time, rates, allocator,
     )  # fmt: skip
 
 
