@@ -448,7 +448,7 @@ def test_rollout_plan_is_never_worse_held_to_the_end(policy):
         sc = generate_scenario(np.random.default_rng(seed), n_uavs=5, n_tasks=6, complexity=0.6)
         a, b = epoch.decide(sc), roll.decide(sc)
         tl = Timeline(sc)
-        assert roll._held(sc, tl, b) >= roll._held(sc, tl, a)
+        assert roll._held(sc, tl, b) <= roll._held(sc, tl, a)  # rank keys: smaller is better
         changed += a != b
         b.validate(sc)
     assert changed >= 1  # the compiled plan wins somewhere (on 2 of these 6 with the shipped checkpoint)
@@ -489,7 +489,7 @@ def test_search_plans_improve_on_the_epoch_decision(policy):
         tl = Timeline(sc)
         a, b, c, d = epoch.decide(sc), srch.decide(sc), both.decide(sc), ls.decide(sc)
         b.validate(sc)
-        assert srch._held(sc, tl, b) >= srch._held(sc, tl, a)
-        assert both._held(sc, tl, c) >= max(both._held(sc, tl, a), both._held(sc, tl, d))
-        better += srch._held(sc, tl, b) > srch._held(sc, tl, a)
+        assert srch._held(sc, tl, b) <= srch._held(sc, tl, a)  # rank keys: smaller is better
+        assert both._held(sc, tl, c) <= min(both._held(sc, tl, a), both._held(sc, tl, d))
+        better += srch._held(sc, tl, b) < srch._held(sc, tl, a)
     assert better >= 1

@@ -21,7 +21,7 @@ from dualgraph.baselines.rules import (
     pending_rates,
 )
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.objective import DEFAULT_WEIGHTS, objective
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, objective, rank_key
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 
@@ -98,13 +98,13 @@ def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est:
 
 
 def _oracle_chunk(job: _OracleJob, start: int, stop: int) -> tuple[float, float, int]:
-    """Best ``(-objective, makespan, k)`` over assignments ``k`` in ``[start, stop)``."""
+    """The least ``(*rank_key, k)`` over assignments ``k`` in ``[start, stop)`` (the objective's ranking
+    :func:`~dualgraph.physics.objective.rank_key`, ties to the lower ``k``)."""
     est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
     cache = _RateCache(job)
     best = (math.inf, math.inf, -1)
     for k in range(start, stop):
-        out = _play(job, k, cache, est)
-        key = (-objective(out, job.w_success, job.w_time), out.makespan, k)
+        key = (*rank_key(_play(job, k, cache, est), job.w_success, job.w_time), k)
         if key < best:
             best = key
     return best
@@ -202,16 +202,16 @@ def assignment_values(
     n, p = scenario.n_uavs, len(pending)
     cache = _RateCache(job)
     obj = np.empty(n**p)
-    span = np.empty(n**p)
+    keys = []
     for k in range(n**p):
         out = _play(job, k, cache)
-        obj[k], span[k] = objective(out, w_success, w_time), out.makespan
-    order = np.lexsort((np.arange(n**p), span, -obj))  # the oracle's key: objective, makespan, index
+        obj[k] = objective(out, w_success, w_time)
+        keys.append(rank_key(out, w_success, w_time))
     q = np.full((scenario.n_tasks, n), np.nan)
     table = obj.reshape((n,) * p)
     for a, m in enumerate(pending):
         q[m] = table.max(axis=tuple(b for b in range(p) if b != a)) if p > 1 else table
-    return job.assign(int(order[0])), q
+    return job.assign(best_index(keys)), q  # the oracle's ranking: objective, makespan, index
 
 
 def local_assignment_values(
@@ -233,10 +233,11 @@ def local_assignment_values(
     is the best objective over every assignment *evaluated* with ``Y_m = i``: a max over a subset of the
     exhaustive one, so it never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep
     around the local optimum evaluates every single move, so each pending row is filled. Returns
-    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's key
-    (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for
-    each (m, i), up to ``refine`` sweeps of the same local search over the other tasks with ``Y_m = i``
-    pinned, from the best evaluated assignment with ``Y_m = i``. About
+    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's ranking
+    (:func:`~dualgraph.physics.objective.rank_key`: objective, then makespan, then first evaluated).
+    ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the same local
+    search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
+    ``Y_m = i``. About
     ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
     """
     from dualgraph.baselines.heft import HEFT
@@ -253,8 +254,7 @@ def local_assignment_values(
     def value(a: tuple[int, ...]) -> tuple[float, float]:
         v = seen.get(a)
         if v is None:
-            out = _play_assign(job, a, cache)
-            v = seen[a] = (-objective(out, w_success, w_time), out.makespan)
+            v = seen[a] = rank_key(_play_assign(job, a, cache), w_success, w_time)
         return v
 
     if not starts and not heft_start:
@@ -296,7 +296,8 @@ def local_assignment_values(
                 value(cur[:m] + (i,) + cur[m + 1 :])
 
     def best_with(m: int, i: int) -> tuple[int, ...]:
-        return min((kv for kv in seen.items() if kv[0][m] == i), key=lambda kv: kv[1])[0]
+        with_i = [a for a in seen if a[m] == i]
+        return with_i[best_index(seen[a] for a in with_i)]
 
     for cur in dict.fromkeys(firsts):  # each distinct start once, in order
         descend(cur, max_sweeps, job.pending)
@@ -310,7 +311,7 @@ def local_assignment_values(
         for m in job.pending:
             if not q[m, a[m]] >= -negobj:  # NaN or lower
                 q[m, a[m]] = -negobj
-    arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
+    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
     return list(arg), q, len(seen)
 
 

@@ -25,7 +25,7 @@ from dualgraph.nn.policy import (
 )
 from dualgraph.physics.decision import Decision, pending_loads
 from dualgraph.physics.errors import ValidationError
-from dualgraph.physics.objective import DEFAULT_WEIGHTS
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
 
@@ -240,18 +240,17 @@ class PolicyMethod(Method):
         )  # fmt: skip
         found = STRONG_RULE.build(scenario, best)
         tl0 = timeline if timeline is not None else Timeline(scenario)
-        return found if self._held(scenario, tl0, found) > self._held(scenario, tl0, own) else own
+        return found if self._held(scenario, tl0, found) < self._held(scenario, tl0, own) else own
 
     def _held(self, scenario: Scenario, tl: Timeline, dec: Decision) -> tuple[float, float]:
-        """``(objective, -makespan)`` of ``dec`` simulated to the end from ``tl``, held fixed."""
+        """The ranking key (:func:`~dualgraph.physics.objective.rank_key`, smaller is better) of ``dec``
+        simulated to the end from ``tl``, held fixed."""
         from dualgraph.physics.allocation import allocate
-        from dualgraph.physics.objective import objective
 
         twin = tl.fork()
         twin.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, twin.unstarted)).rates)
         twin.run()
-        out = twin.outcome()
-        return objective(out, *self.omega), -out.makespan
+        return rank_key(twin.outcome(), *self.omega)
 
     def _rollout(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         """``plan="rollout"``: the better of this epoch's decision and the policy's own episode compiled
@@ -268,7 +267,7 @@ class PolicyMethod(Method):
             dec = self._decide(scenario, tl)
             links |= set(dec.topology)
         plan = Decision(assign=tuple(tl.assign), topology=tuple(sorted(links)), split=tuple(tl.split))
-        return plan if self._held(scenario, tl0, plan) > self._held(scenario, tl0, first) else first
+        return plan if self._held(scenario, tl0, plan) < self._held(scenario, tl0, first) else first
 
     def _decide(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         tl = timeline if timeline is not None else Timeline(scenario)
@@ -280,10 +279,5 @@ class PolicyMethod(Method):
         g = obs_to_batch(obs, self.policy.device)
         with torch.no_grad():
             cands, _, _ = self.policy.candidates(g, self.policy.encode(g), self.mode, self.k, self.gen)
-        best, best_key = None, None
-        for q in range(self.k):
-            dec = actions_to_decision(cands.index(slice(q, q + 1)), scenario, timeline)
-            key = self._held(scenario, tl, dec)
-            if best_key is None or key > best_key:
-                best, best_key = dec, key
-        return best
+        decs = [actions_to_decision(cands.index(slice(q, q + 1)), scenario, timeline) for q in range(self.k)]
+        return decs[best_index(self._held(scenario, tl, dec) for dec in decs)]

@@ -3,6 +3,9 @@
 - :class:`RewardWeights`: ``omega_1`` (per completed task), ``omega_2`` (per second of makespan) and
   ``omega_3`` (penalty of a decision whose retained graph is disconnected); defaults 1, 0.05 /s, 2.
 - :func:`objective`: the terminal part ``omega_1 N_succ - omega_2 T_total``.
+- :func:`rank_key` / :func:`best_index`: how decisions held to the end are ranked everywhere (the oracles,
+  the local search, the policy's best-of-K and plans): the higher objective first, then the shorter
+  makespan, then the lower index (the first candidate).
 - :func:`algebraic_connectivity` / :func:`is_connected`: ``lambda_2`` of the Laplacian of the retained
   topology, connected when ``lambda_2 >`` :data:`LAMBDA2_TOL` (always for a single UAV).
 """
@@ -39,6 +42,30 @@ def objective(
 ) -> float:
     """``w_success * N_succ - w_time * T_total`` (terminal part of eq. eqTerminalReward)."""
     return w_success * outcome.n_success - w_time * outcome.makespan
+
+
+def rank_key(
+    outcome: Any, w_success: float = DEFAULT_WEIGHTS.success, w_time: float = DEFAULT_WEIGHTS.time
+) -> tuple[float, float]:
+    """The ranking key of a decision by its outcome: ``(-objective, makespan)``, the smaller the better.
+
+    The one rule for choosing between decisions held to the end: the higher objective
+    (:func:`objective` with ``w_success``, ``w_time``), then the shorter makespan; among equal keys the
+    first candidate (the lower index) wins, so compare ``(*rank_key(o), index)`` or use :func:`best_index`.
+    """
+    return -objective(outcome, w_success, w_time), outcome.makespan
+
+
+def best_index(keys: Iterable[tuple[float, ...]]) -> int:
+    """The index of the least key in ``keys`` (:func:`rank_key` values), the first one among equal keys;
+    ``ValueError`` when ``keys`` is empty."""
+    best, best_key = -1, None
+    for k, key in enumerate(keys):
+        if best_key is None or key < best_key:
+            best, best_key = k, key
+    if best_key is None:
+        raise ValueError("keys: need at least one key to rank")
+    return best
 
 
 def algebraic_connectivity(n: int, topology: Iterable[Sequence[int]]) -> float:
