@@ -128,15 +128,19 @@ def test_step_decision_matches_simulate():
 
 
 def _record_allocations(monkeypatch) -> list:
+    """Record the env's allocations (it allocates through ``physics.timeline.hold.pending_allocation``,
+    which looks ``allocate`` up in :mod:`dualgraph.physics.allocation` at each call)."""
+    import dualgraph.physics.allocation as alloc_mod
+
     calls = []
-    real = env_mod.allocate
+    real = alloc_mod.allocate
 
     def wrapper(scenario, decision, method="kkt"):
         alloc = real(scenario, decision, method=method)
         calls.append((decision, alloc))
         return alloc
 
-    monkeypatch.setattr(env_mod, "allocate", wrapper)
+    monkeypatch.setattr(alloc_mod, "allocate", wrapper)
     return calls
 
 

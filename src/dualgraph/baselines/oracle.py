@@ -17,13 +17,12 @@ from dualgraph.baselines.rules import (
     Pairs,
     Row,
     estimate_rates,
-    fork_timeline,
     pending_rates,
 )
 from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, objective, rank_key
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline import Timeline, hold
 
 
 # ---------------------------------------------------------------------------------------------- oracle
@@ -86,15 +85,9 @@ def _play(job: _OracleJob, k: int, cache: _RateCache, est: dict | None = None):
 
 
 def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est: dict | None = None):
-    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, simulated to the end."""
-    tl = fork_timeline(job.base)
-    tl.apply(
-        assign,
-        [job.rows[m][i] for m, i in enumerate(assign)],
-        est if est is not None else cache.rates(assign),
-    )
-    tl.run()
-    return tl.outcome()
+    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, held to the end."""
+    rates = est if est is not None else cache.rates(assign)
+    return hold(job.scenario, job.base, _decision(job.topo, job.rows, assign), rates=rates)
 
 
 def _oracle_chunk(job: _OracleJob, start: int, stop: int) -> tuple[float, float, int]:

@@ -24,13 +24,12 @@ from dualgraph.env.observation import (
     observation_space,
 )
 from dualgraph.env.render import render_ansi, render_rgb
-from dualgraph.physics.allocation import allocate
 from dualgraph.physics.decision import Decision, pending_loads
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import ScenarioConfig, generate_scenario
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, LAMBDA2_TOL, algebraic_connectivity, objective
 from dualgraph.physics.scenario import Scenario, load_scenario
-from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline import Timeline, allocate_and_apply, hold
 
 ENV_ID = "dualgraph/UAVTaskAllocation-v0"
 ScenarioLike = Scenario | Mapping | str | os.PathLike
@@ -282,14 +281,13 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     def _execute(self, decision: Decision, masked: dict[str, tuple]):
         tl, sc = self.timeline, self.scenario
         epoch, now, n_pending = self._step, tl.now, len(tl.unstarted)
-        alloc = allocate(sc, self._allocation_decision(decision), method=self.allocator)
-        tl.apply(decision.assign, decision.split, alloc.rates)
+        # the decision's rows of started tasks hold their frozen values (action_to_decision, step_decision),
+        # so the allocation sees the loads of _allocation_decision
+        alloc = allocate_and_apply(sc, tl, decision, self.allocator)
         lam2 = algebraic_connectivity(sc.n_uavs, decision.topology)
         connected = sc.n_uavs < 2 or lam2 > LAMBDA2_TOL
         if self.predictor_labels:  # outcome of holding this decision to the end (the predictor's label)
-            twin = tl.fork()
-            twin.run()
-            lab = twin.outcome()
+            lab = hold(sc, tl, decision, rates=alloc.rates)
             label_finish = np.zeros(self.max_tasks, dtype=np.float32)
             label_finish[: sc.n_tasks] = lab.finish
         done = tl.run(stop_at_epoch=self.reconfigure)

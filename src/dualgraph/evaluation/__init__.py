@@ -25,7 +25,7 @@ the scenario files of the ``solve`` command.
 
 from __future__ import annotations
 
-from dualgraph.evaluation.episodes import evaluate, run_episode, utilisation
+from dualgraph.evaluation.episodes import Episode, evaluate, play_episode, run_episode, utilisation
 from dualgraph.evaluation.records import GROUP_BY, METRICS, EpisodeRecord, read_records, write_csv
 from dualgraph.evaluation.seeds import (
     TEST_SEED_BASE,
@@ -46,6 +46,7 @@ __all__ = [
     "TEST_SEED_BASE",
     "TRAIN_SEED_LIMIT",
     "VALIDATION_SEED_BASE",
+    "Episode",
     "EpisodeRecord",
     "aggregate",
     "ci",
@@ -53,6 +54,7 @@ __all__ = [
     "evaluate",
     "mean_ci",
     "paired",
+    "play_episode",
     "read_records",
     "run_episode",
     "scenario_for_seed",

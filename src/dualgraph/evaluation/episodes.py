@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -13,9 +14,11 @@ import numpy as np
 from dualgraph.baselines import Method, make_method
 from dualgraph.evaluation.records import EpisodeRecord
 from dualgraph.evaluation.seeds import TEST_SEEDS, scenario_for_seed
-from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.allocation import Allocation, allocate
+from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, is_connected, objective
 from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Outcome, pending_allocation, simulate
 
 
 def utilisation(scenario: Scenario, alloc: Any) -> float:
@@ -61,6 +64,23 @@ def _record(method, seed, sc, c, reconfigure, out, utils, plans, n_infeasible, r
     )
 
 
+@dataclass(frozen=True)
+class Episode:
+    """One episode as :func:`play_episode` played it.
+
+    Attributes:
+        record: its :class:`EpisodeRecord` (what :func:`run_episode` returns).
+        outcome: the :class:`~dualgraph.physics.timeline.Outcome` of the whole episode.
+        decisions: the method's decision at each epoch, as it returned it (before the env's action codec).
+        allocations: per decision, the allocation of its pending tasks' loads (``comm_utilisation``'s).
+    """
+
+    record: EpisodeRecord
+    outcome: Outcome
+    decisions: tuple[Decision, ...]
+    allocations: tuple[Allocation, ...]
+
+
 def run_episode(
     method: Method,
     scenario: Scenario,
@@ -88,25 +108,43 @@ def run_episode(
         allocator: allocation method.
         omega: ``(omega1, omega2, omega3)`` of the reward.
     """
-    from dualgraph.physics.allocation import allocate
+    return play_episode(
+        method, scenario, seed=seed, name=name, complexity=complexity, through_env=through_env,
+        reconfigure=reconfigure, env=env, allocator=allocator, omega=omega,
+    ).record  # fmt: skip
 
+
+def play_episode(
+    method: Method,
+    scenario: Scenario,
+    *,
+    seed: int = 0,
+    name: str | None = None,
+    complexity: float = math.nan,
+    through_env: bool = True,
+    reconfigure: bool = True,
+    env: Any = None,
+    allocator: str = "kkt",
+    omega: tuple[float, float, float] = DEFAULT_WEIGHTS.as_tuple(),
+) -> Episode:
+    """:func:`run_episode` (the same arguments), returning the whole :class:`Episode`: the record, the outcome
+    and every decision with its allocation."""
     w1, w2, w3 = omega
     method.reset(seed)
     label = name or method.name
     sc = scenario
-    utils, plans, times = [], [], []
+    utils, plans, times, decs, allocs = [], [], [], [], []
     if not through_env:
         t0 = time.perf_counter()
         dec = method.decide(sc)
         times.append(time.perf_counter() - t0)
-        from dualgraph.physics.timeline.simulate import simulate
-
         alloc = allocate(sc, dec, method=allocator)
         out = simulate(sc, dec, rates=alloc.rates)
         utils.append(utilisation(sc, alloc))
         reward = objective(out, w1, w2) - (0.0 if is_connected(sc.n_uavs, dec.topology) else w3)
         n_inf = int(not alloc.feasible)
-        return _record(label, seed, sc, complexity, False, out, utils, [], n_inf, reward, times, w1, w2)
+        rec = _record(label, seed, sc, complexity, False, out, utils, [], n_inf, reward, times, w1, w2)
+        return Episode(rec, out, (dec,), (alloc,))
     if env is None:
         from dualgraph.env import UAVTaskAllocationEnv
 
@@ -129,14 +167,17 @@ def run_episode(
         dec = method.decide(u.scenario, tl)
         times.append(time.perf_counter() - t0)
         plans.append(_pending_plan(dec, pending))
-        alloc = allocate(u.scenario, pending_loads(dec, pending), method=u.allocator)
+        alloc = pending_allocation(u.scenario, tl, dec, u.allocator)
         utils.append(utilisation(u.scenario, alloc))
+        decs.append(dec)
+        allocs.append(alloc)
         _, r, done, _, info = env.step(u.decision_to_action(dec))
         reward += r
     out = info["outcome"]
     n_inf = info["n_infeasible_allocations"]
-    rec = u.reconfigure
-    return _record(label, seed, sc, complexity, rec, out, utils, plans, n_inf, reward, times, w1, w2)
+    rc = u.reconfigure
+    rec = _record(label, seed, sc, complexity, rc, out, utils, plans, n_inf, reward, times, w1, w2)
+    return Episode(rec, out, tuple(decs), tuple(allocs))
 
 
 def _as_list(v: Any) -> list:

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from dualgraph.baselines import Method, make_method
+from dualgraph.evaluation.episodes import play_episode
 from dualgraph.physics.scenario import load_scenario
 
 
@@ -61,28 +62,15 @@ def solve_files(
 
 
 def _replan(path: str, sc: Any, meth: Method, allocator: str) -> dict[str, Any]:
-    """One episode of ``meth`` on ``sc`` with decision epochs (the env, reconfiguration on)."""
-    from dualgraph.env import UAVTaskAllocationEnv
-    from dualgraph.physics.allocation import allocate
-    from dualgraph.physics.decision import pending_loads
-
-    env = UAVTaskAllocationEnv(n_uavs=sc.n_uavs, n_tasks=sc.n_tasks, reconfigure=True, allocator=allocator)
-    env.reset(seed=0, options={"scenario": sc})
-    first, feasible, done, info = None, True, False, {}
-    while not done:
-        tl = env.timeline
-        dec = meth.decide(env.scenario, tl)
-        if first is None:
-            alloc = allocate(env.scenario, pending_loads(dec, tl.unstarted), method=allocator)
-            first = (dec, alloc)
-        _, _, done, _, info = env.step(env.decision_to_action(dec))
-        feasible = feasible and bool(info["allocation_feasible"])
-    outcome = {**info["outcome"].to_dict(), "reconfigurations": int(info["reconfigurations"])}
+    """One episode of ``meth`` on ``sc`` with decision epochs: :func:`~dualgraph.evaluation.play_episode`
+    through the env with reconfiguration (seed 0), reported as the first epoch's decision and rates."""
+    ep = play_episode(meth, sc, seed=0, through_env=True, reconfigure=True, allocator=allocator)
+    outcome = {**ep.outcome.to_dict(), "reconfigurations": ep.record.reconfigurations}
     return {
         "file": path,
         "method": meth.name,
-        "decision": first[0].to_dict(),
-        "rates": first[1].rates_list(),
-        "feasible": feasible,
+        "decision": ep.decisions[0].to_dict(),
+        "rates": ep.allocations[0].rates_list(),
+        "feasible": ep.record.infeasible_allocations == 0,
         "outcome": outcome,
     }

@@ -23,11 +23,11 @@ from dualgraph.nn.policy import (
     resolve_device,
     torch_threads,
 )
-from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.decision import Decision
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline import Timeline, allocate_and_apply, hold
 
 
 class CheckpointError(ValidationError):
@@ -245,23 +245,16 @@ class PolicyMethod(Method):
     def _held(self, scenario: Scenario, tl: Timeline, dec: Decision) -> tuple[float, float]:
         """The ranking key (:func:`~dualgraph.physics.objective.rank_key`, smaller is better) of ``dec``
         simulated to the end from ``tl``, held fixed."""
-        from dualgraph.physics.allocation import allocate
-
-        twin = tl.fork()
-        twin.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, twin.unstarted)).rates)
-        twin.run()
-        return rank_key(twin.outcome(), *self.omega)
+        return rank_key(hold(scenario, tl, dec), *self.omega)
 
     def _rollout(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         """``plan="rollout"``: the better of this epoch's decision and the policy's own episode compiled
         into one decision (see the class docstring)."""
-        from dualgraph.physics.allocation import allocate
-
         tl0 = timeline if timeline is not None else Timeline(scenario)
         first = dec = self._decide(scenario, timeline)
         tl, links = tl0.fork(), set(first.topology)
         while True:
-            tl.apply(dec.assign, dec.split, allocate(scenario, pending_loads(dec, tl.unstarted)).rates)
+            allocate_and_apply(scenario, tl, dec)
             if tl.run(stop_at_epoch=True):
                 break
             dec = self._decide(scenario, tl)

@@ -1,4 +1,5 @@
-"""One-shot simulation: allocate (if rates are not given), then run the timeline to the end."""
+"""One-shot simulation: validate, then :func:`~dualgraph.physics.timeline.hold.hold` the decision from t = 0
+(allocate if rates are not given, run the timeline to the end)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from dualgraph.physics.errors import (
     require_number,
 )
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline.engine import Timeline
+from dualgraph.physics.timeline.hold import hold
 from dualgraph.physics.timeline.outcome import Outcome
 
 
@@ -41,17 +42,10 @@ def simulate(
     """
     if validate:
         decision.validate(scenario)
-    if rates is None:
-        from dualgraph.physics.allocation import allocate
-
-        rates = allocate(scenario, decision, method=allocator).rates
-    elif validate:
+    if rates is not None and validate:
         check_rates(scenario, decision, rates)
         rates = {k: float(r) for k, r in rates.items()}  # numpy scalars as plain floats (the same values)
-    tl = Timeline(scenario, flight_model=flight_model)
-    tl.apply(decision.assign, decision.split, rates)
-    tl.run()
-    return tl.outcome()
+    return hold(scenario, None, decision, rates=rates, allocator=allocator, flight_model=flight_model)
 
 
 def check_rates(scenario: Scenario, decision: Decision, rates: Mapping[tuple[int, int], float]) -> None:
