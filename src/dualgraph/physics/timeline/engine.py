@@ -236,14 +236,16 @@ class Timeline(TimelineState):
         of the last one). Calling :meth:`run` again resumes exactly where it paused (the same events in the
         same order as one uninterrupted run).
 
-        Written as one loop over local names: this is the simulator's hot path.
+        One loop over local names for the sensing commits and the block arrivals (the simulator's hot path);
+        the choice of the next sensing start (:meth:`_next_candidate`, once per change of the ready set) and
+        the epoch pause (:meth:`_passed_epoch`) are methods.
         """
         if not self._applied:
             raise RuntimeError("Timeline.run: call apply() with a decision first")
         st = self._st
         uav, task, cmp_per_mbit, sense_time = st.uav, st.task, st.cmp_per_mbit, st.sense_time
         arrivals, finishes = self._arrivals, self._finishes
-        unstarted, ready, assign, split = self.unstarted, self.ready, self.assign, self.split
+        unstarted, assign, split, finish = self.unstarted, self.assign, self.split, self.finish
         omega_sen, pos, rates = self.omega_sen, self.pos, self.rates
         n_left, fmax, task_finished = self._n_blocks_left, self._finish_max, self._task_finished
         omega_cmp, blocks, new_tuple = self.omega_cmp, self.blocks, tuple.__new__
@@ -253,18 +255,8 @@ class Timeline(TimelineState):
         dirty = self._dirty
         now = self.now
         while True:
-            if dirty:  # next sensing start: min (max(Omega_i, r_m, now), r_m, m) over known-ready tasks
-                cand = None
-                for m in self._ready_pool:  # the unstarted tasks whose ready time is known
-                    r = ready[m]
-                    s = omega_sen[assign[m]]
-                    if r > s:
-                        s = r
-                    if now > s:
-                        s = now  # a decision never starts a task in the past (after an epoch)
-                    key = (s, r, m)
-                    if cand is None or key < cand:
-                        cand = key
+            if dirty:
+                cand = self._next_candidate(now)
                 dirty = False
             s_next = cand[0] if cand is not None else inf
             a_next = arrivals[0][0] if arrivals else inf
@@ -272,17 +264,9 @@ class Timeline(TimelineState):
                 self.now = now
                 self._candidate, self._dirty = cand, dirty
                 return False
-            if stop_at_epoch and finishes:
-                if not unstarted:
-                    finishes.clear()  # no task left to re-decide: no more epochs
-                elif finishes[0][0] <= s_next and finishes[0][0] < a_next:
-                    f_next = heappop(finishes)[0]
-                    while finishes and finishes[0][0] == f_next:
-                        heappop(finishes)
-                    self.now = f_next
-                    self.epoch += 1
-                    self._candidate, self._dirty = cand, True
-                    return False
+            if stop_at_epoch and finishes and self._passed_epoch(s_next, a_next):
+                self._candidate, self._dirty = cand, True
+                return False
             if cand is not None and s_next <= a_next:
                 # ---- commit sensing of task m by UAV i at S (eq. eqTaskStartTimeEn)
                 m = cand[2]
@@ -342,7 +326,7 @@ class Timeline(TimelineState):
                                 cand = key
                         else:
                             dirty = True
-                if until_finished is not None and self.finish[until_finished] is not None:
+                if until_finished is not None and finish[until_finished] is not None:
                     self.now = now
                     self._candidate, self._dirty = cand, dirty
                     return False
@@ -351,6 +335,43 @@ class Timeline(TimelineState):
                 self._candidate, self._dirty = cand, dirty
                 return True
             self.now = now
+
+    def _next_candidate(self, now: float) -> tuple[float, float, int] | None:
+        """The next sensing start ``(S, r_m, m)``: the smallest ``S = max(Omega_i^sen, r_m, now)`` (ties:
+        ``r_m``, then ``m``) over the unstarted tasks whose ready time is known; ``None`` if there is none.
+        ``now`` enters because a decision never starts a task in the past (after an epoch)."""
+        ready, omega_sen, assign = self.ready, self.omega_sen, self.assign
+        cand = None
+        for m in self._ready_pool:  # the unstarted tasks whose ready time is known
+            r = ready[m]
+            assert r is not None  # a task enters the ready pool with its ready time
+            s = omega_sen[assign[m]]
+            if r > s:
+                s = r
+            if now > s:
+                s = now
+            key = (s, r, m)
+            if cand is None or key < cand:
+                cand = key
+        return cand
+
+    def _passed_epoch(self, s_next: float, a_next: float) -> bool:
+        """In epoch mode with known finishes: whether the earliest finish ``t`` is a decision epoch before the
+        next event (a sensing start ``s_next`` at ``t`` or later, a block arrival ``a_next`` after ``t``). If
+        so, ``now`` becomes ``t`` and ``epoch`` advances. With no task left to re-decide the known finishes
+        are dropped (no more epochs)."""
+        finishes = self._finishes
+        if not self.unstarted:
+            finishes.clear()
+            return False
+        if not (finishes[0][0] <= s_next and finishes[0][0] < a_next):
+            return False
+        f_next = heapq.heappop(finishes)[0]
+        while finishes and finishes[0][0] == f_next:
+            heapq.heappop(finishes)
+        self.now = f_next
+        self.epoch += 1
+        return True
 
     # ------------------------------------------------------------------ the compute stage
     def sensed(
