@@ -26,8 +26,9 @@ from hypothesis import strategies as st
 from dualgraph.app.cli import main
 from dualgraph.app.errors import CLIError
 from dualgraph.app.output import BROKEN_PIPE_EXIT, to_json
-from dualgraph.physics.errors import MAX_JSON_DEPTH, MAX_JSON_INT_DIGITS, ValidationError, parse_json
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.jsonio import MAX_JSON_DEPTH, MAX_JSON_INT_DIGITS, parse_json
 from dualgraph.physics.scenario import FIELD_RANGES, Scenario
 
 CHECKPOINT = Path(__file__).parent.parent / "checkpoints" / "default.pt"

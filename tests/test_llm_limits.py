@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 
 from dualgraph.app.cli import main
 from dualgraph.language import LLMClient, LLMError, TaskGraph
-from dualgraph.physics.errors import MAX_JSON_DEPTH, ValidationError, nesting_depth, parse_json
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.jsonio import MAX_JSON_DEPTH, nesting_depth, parse_json
 
 VALID = {
     "tasks": [{"name": "A", "center": [10, 20]}, {"name": "B", "center": [30, 40]}],

@@ -19,8 +19,10 @@ import numpy as np
 from dualgraph.app.errors import CLIError
 from dualgraph.app.output import BROKEN_PIPE_EXIT, silence_stdout, to_json, write_text
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.errors import ValidationError, read_json, require_mapping
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.jsonio import read_json
 from dualgraph.physics.scenario import CASE_KEYS, Scenario
+from dualgraph.physics.validation import require_mapping
 
 MAX_GENERATED = 1000  # largest --uavs / --tasks of the scenario command
 

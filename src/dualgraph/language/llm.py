@@ -1,6 +1,6 @@
 """Text to task graph with an OpenAI-compatible chat-completions endpoint (paper Sec. IV-B), stdlib only.
 
-The model's reply is untrusted data: it is parsed with :func:`dualgraph.physics.errors.parse_json` (the
+The model's reply is untrusted data: it is parsed with :func:`dualgraph.physics.jsonio.parse_json` (the
 bounded, strict JSON reader of every input file) and validated by :meth:`TaskGraph.from_dict`, never
 executed. An invalid reply (not
 JSON, nested too deeply, a number out of range, or failing validation) is answered with a user message
@@ -33,7 +33,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from dualgraph.language.schema import TASK_GRAPH_JSON_SCHEMA, TaskGraph
-from dualgraph.physics.errors import ValidationError, parse_json
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.jsonio import parse_json
 
 DEFAULT_API_KEY_ENV = "DUALGRAPH_LLM_API_KEY"
 _ECHO_LIMIT = 4000  # characters of a bad reply echoed back to the model

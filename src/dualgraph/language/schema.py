@@ -17,8 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from dualgraph.physics.errors import ValidationError, require_number, require_vec2
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.scenario import find_cycle
+from dualgraph.physics.validation import require_number, require_vec2
 
 MAX_TASKS = 64
 MAX_NAME = 64

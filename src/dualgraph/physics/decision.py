@@ -8,13 +8,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dualgraph.physics.errors import (
-    ValidationError,
-    require_int,
-    require_list,
-    require_mapping,
-    require_range,
-)
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.validation import require_int, require_list, require_mapping, require_range
 
 if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario

@@ -23,9 +23,9 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from dualgraph.physics.errors import (
-    ValidationError,
-    read_json,
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.jsonio import read_json
+from dualgraph.physics.validation import (
     require_int,
     require_list,
     require_mapping,
@@ -410,7 +410,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     A case file may hold only ``scenario``, ``decision`` and ``rates`` (:data:`CASE_KEYS`).
 
     Raises:
-        ValidationError: an unreadable file (:func:`~dualgraph.physics.errors.read_json`), invalid JSON, an
+        ValidationError: an unreadable file (:func:`~dualgraph.physics.jsonio.read_json`), invalid JSON, an
             unknown key or an invalid scenario (the field prefixed by the path).
     """
     raw = read_json(path)

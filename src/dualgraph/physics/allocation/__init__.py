@@ -39,9 +39,10 @@ from dualgraph.physics.allocation.arrays import (
     allocate_arrays,
 )
 from dualgraph.physics.allocation.kkt import allocate_scalar
-from dualgraph.physics.errors import ValidationError, require_int, require_number
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.scenario import TaskCol, UavCol
 from dualgraph.physics.timeline.simulate import rates_to_list
+from dualgraph.physics.validation import require_int, require_number
 
 if TYPE_CHECKING:
     from dualgraph.physics.decision import Decision

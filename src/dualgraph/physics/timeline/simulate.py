@@ -6,16 +6,11 @@ from collections.abc import Mapping
 from typing import Any
 
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.errors import (
-    ValidationError,
-    require_int,
-    require_list,
-    require_mapping,
-    require_number,
-)
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline.engine import Timeline
 from dualgraph.physics.timeline.outcome import Outcome
+from dualgraph.physics.validation import require_int, require_list, require_mapping, require_number
 
 
 def simulate(
