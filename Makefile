@@ -20,19 +20,16 @@ $(STAMP): pyproject.toml
 train: $(STAMP)
 	$(PY) scripts/train.py
 
-test: $(STAMP)
-	$(PY) -m ruff check .
-	$(PY) -m ruff format --check .
-	$(VENV)/bin/lint-imports
+test: lint
 	$(PY) -m pytest
 
-# Static checks only (no tests): ruff, the import-layer contracts (pyproject [tool.importlinter]) and mypy on
-# the physical model.
+# Static checks only (no tests): ruff (lint, with the complexity limit, and format), the import-layer
+# contracts (pyproject [tool.importlinter]) and mypy on the packages of pyproject [tool.mypy] `files`.
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(VENV)/bin/lint-imports
-	$(PY) -m mypy src/dualgraph/physics
+	$(PY) -m mypy
 
 bench: $(STAMP)
 	$(PY) scripts/bench_core.py

@@ -58,7 +58,8 @@ def action_to_decision(
             else:
                 bad_links.append((i, j))
     a_list, x = assign_a.tolist(), split_a.tolist()
-    assign_out, split_out = list(tl.assign), list(tl.split)
+    assign_out = list(tl.assign)
+    split_out: list[Any] = list(tl.split)  # started rows: the timeline's own (sequences of pairs)
     bad_assign, bad_split = [], []
     for m in tl.unstarted:
         i = a_list[m]

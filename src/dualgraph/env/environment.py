@@ -169,8 +169,8 @@ class UAVTaskAllocationEnv(gymnasium.Env):
             }
         )
         self._cycle = 0
-        self.scenario: Scenario | None = None
-        self.timeline: Timeline | None = None
+        self._scenario: Scenario | None = None
+        self._timeline: Timeline | None = None
         self.last_decision: Decision | None = None
         self._done = True
 
@@ -207,7 +207,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
                 f"options['scenario']: {sc.n_uavs} UAVs / {sc.n_tasks} tasks exceed max_uavs / max_tasks "
                 f"{self.max_uavs} / {self.max_tasks}"
             )
-        self.scenario, self.timeline = sc, Timeline(sc, flight_model=self.flight_model)
+        self._scenario, self._timeline = sc, Timeline(sc, flight_model=self.flight_model)
         self._static = obs_static(sc, self.max_tasks, self.max_uavs)
         self._step, self._n_infeasible, self._done, self.last_decision = 0, 0, False, None
         info = {"epoch": 0, "time": 0.0, "n_tasks": sc.n_tasks, "n_uavs": sc.n_uavs, "scenario_index": index}
@@ -258,15 +258,29 @@ class UAVTaskAllocationEnv(gymnasium.Env):
 
     def render(self):
         """``"ansi"``: the timeline table (str); ``"rgb_array"``: map + Gantt image (uint8 ``[H, W, 3]``)."""
-        if self.render_mode is None or self.timeline is None:
+        if self.render_mode is None or self._timeline is None:
             return None
         if self.render_mode == "ansi":
             return render_ansi(self.timeline, self.last_decision, self._step)
         return render_rgb(self.timeline, self.last_decision)
 
+    @property
+    def scenario(self) -> Scenario:
+        """The current episode's scenario (set by :meth:`reset`; a ``RuntimeError`` before it)."""
+        if self._scenario is None:
+            raise RuntimeError("UAVTaskAllocationEnv: call reset() first")
+        return self._scenario
+
+    @property
+    def timeline(self) -> Timeline:
+        """The current episode's :class:`Timeline` (set by :meth:`reset`; a ``RuntimeError`` before it)."""
+        if self._timeline is None:
+            raise RuntimeError("UAVTaskAllocationEnv: call reset() first")
+        return self._timeline
+
     # ------------------------------------------------------------------ the decision process
     def _check_running(self) -> None:
-        if self.timeline is None or self._done:
+        if self._timeline is None or self._done:
             raise RuntimeError("UAVTaskAllocationEnv: call reset() before step() (the episode has ended)")
 
     def _allocation_decision(self, decision: Decision) -> Decision:
@@ -343,7 +357,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
 
     def decision_to_action(self, decision: Decision) -> dict[str, np.ndarray]:
         """Encode a :class:`Decision` as an element of the action space (split in float32)."""
-        if self.scenario is None:
+        if self._scenario is None:
             raise RuntimeError("UAVTaskAllocationEnv: call reset() first")
         return actions.decision_to_action(decision, self._static, self.max_tasks, self.max_uavs, self.n_pairs)
 
@@ -376,15 +390,20 @@ def _finite(v: float, name: str) -> float:
     return x
 
 
+def _pair(v: Any) -> tuple[Any, Any]:
+    """``(v, v)`` for a scalar, else the first two entries of ``v``."""
+    return (v, v) if np.isscalar(v) else (v[0], v[1])
+
+
 def _int_range(v: int | Sequence[int], name: str) -> tuple[int, int]:
-    lo, hi = (int(v), int(v)) if np.isscalar(v) else (int(v[0]), int(v[1]))
+    lo, hi = (int(x) for x in _pair(v))
     if not 1 <= lo <= hi:
         raise ValueError(f"{name}: need 1 <= lo <= hi, got {v!r}")
     return lo, hi
 
 
 def _float_range(v: float | Sequence[float], name: str) -> tuple[float, float]:
-    lo, hi = (float(v), float(v)) if np.isscalar(v) else (float(v[0]), float(v[1]))
+    lo, hi = (float(x) for x in _pair(v))
     if not 0.0 <= lo <= hi <= 1.0:
         raise ValueError(f"{name}: need 0 <= lo <= hi <= 1, got {v!r}")
     return lo, hi

@@ -74,9 +74,10 @@ UAV_FEATURES = (
     "sensing_busy",  # max(Omega_sen - now, 0) / TIME_SCALE: time until free for sensing
     "compute_busy",  # max(Omega_cmp - now, 0) / TIME_SCALE: time until the arrived blocks are computed
 )
-TaskFeature = IntEnum("TaskFeature", [(f.upper(), k) for k, f in enumerate(TASK_FEATURES)])
+# mypy cannot list members built from a comprehension; the names are TASK_FEATURES / UAV_FEATURES upper-cased
+TaskFeature = IntEnum("TaskFeature", [(f.upper(), k) for k, f in enumerate(TASK_FEATURES)])  # type: ignore[misc]
 """Column index of ``task_features`` by name (``TaskFeature.DATA == 3``)."""
-UavFeature = IntEnum("UavFeature", [(f.upper(), k) for k, f in enumerate(UAV_FEATURES)])
+UavFeature = IntEnum("UavFeature", [(f.upper(), k) for k, f in enumerate(UAV_FEATURES)])  # type: ignore[misc]
 """Column index of ``uav_features`` by name (``UavFeature.V_MAX == 9``)."""
 N_STATIC_TASK = len(TASK_COLUMNS)  # the first columns are Scenario.task_array's, scaled
 N_STATIC_UAV = len(UAV_COLUMNS)

@@ -50,7 +50,7 @@ def render_rgb(tl: Timeline, decision: Decision | None) -> np.ndarray:
 
     sc = tl.scenario
     fig = Figure(figsize=(10, 4.5), dpi=80)
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)
     ax_map, ax_g = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.4]})
     colors = [f"C{m % 10}" for m in range(sc.n_tasks)]
     ua = sc.uav_array
@@ -75,11 +75,9 @@ def render_rgb(tl: Timeline, decision: Decision | None) -> np.ndarray:
     ax_map.set_aspect("equal")
     ax_map.set_title("map (black: start, red: current)", fontsize=9)
     for m in range(sc.n_tasks):
-        if tl.start[m] is not None:
-            i = tl.assign[m]
-            ax_g.barh(
-                i - 0.2, tl.sensing_done[m] - tl.start[m], left=tl.start[m], height=0.35, color=colors[m]
-            )
+        start, sensed = tl.start[m], tl.sensing_done[m]
+        if start is not None and sensed is not None:
+            ax_g.barh(tl.assign[m] - 0.2, sensed - start, left=start, height=0.35, color=colors[m])
         for b in tl.blocks[m]:
             ax_g.barh(b.j + 0.2, b.finish - b.start, left=b.start, height=0.35, color=colors[m], hatch="//")
     ax_g.axvline(tl.now, color="r", lw=1)
@@ -88,5 +86,5 @@ def render_rgb(tl: Timeline, decision: Decision | None) -> np.ndarray:
     ax_g.set_xlabel("time (s)")
     ax_g.set_title("Gantt (upper: sensing, lower hatched: computing)", fontsize=9)
     fig.tight_layout()
-    fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,7 +54,12 @@ def write_csv(rows: Iterable[EpisodeRecord | Mapping[str, Any]], path: str) -> N
 
 def read_records(path: str) -> list[EpisodeRecord]:
     """Read a CSV written by :func:`write_csv` from :class:`EpisodeRecord` s back into records."""
-    conv = {"int": int, "float": float, "str": str, "bool": lambda s: s == "True"}
+    conv: dict[str, Callable[[str], Any]] = {
+        "int": int,
+        "float": float,
+        "str": str,
+        "bool": lambda s: s == "True",
+    }
     types = {f.name: conv[str(f.type)] for f in dataclasses.fields(EpisodeRecord)}
     with open(path, newline="", encoding="utf-8") as fh:
         return [EpisodeRecord(**{k: types[k](v) for k, v in row.items()}) for row in csv.DictReader(fh)]

@@ -68,7 +68,8 @@ def _replan(path: str, sc: Any, meth: Method, allocator: str) -> dict[str, Any]:
 
     env = UAVTaskAllocationEnv(n_uavs=sc.n_uavs, n_tasks=sc.n_tasks, reconfigure=True, allocator=allocator)
     env.reset(seed=0, options={"scenario": sc})
-    first, feasible, done, info = None, True, False, {}
+    first: tuple[Any, Any] | None = None  # the first epoch's (Decision, Allocation)
+    feasible, done, info = True, False, {}
     while not done:
         tl = env.timeline
         dec = meth.decide(env.scenario, tl)
@@ -77,6 +78,7 @@ def _replan(path: str, sc: Any, meth: Method, allocator: str) -> dict[str, Any]:
             first = (dec, alloc)
         _, _, done, _, info = env.step(env.decision_to_action(dec))
         feasible = feasible and bool(info["allocation_feasible"])
+    assert first is not None  # an episode has at least one epoch
     outcome = {**info["outcome"].to_dict(), "reconfigurations": int(info["reconfigurations"])}
     return {
         "file": path,

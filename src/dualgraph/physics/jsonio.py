@@ -23,6 +23,7 @@ MAX_JSON_BYTES = 64 * 2**20
 MAX_JSON_DEPTH = 64
 MAX_JSON_INT_DIGITS = 400
 
+_STRING = json.JSONDecoder()  # reads one string token (raw_decode at its opening quote)
 _SCAN = re.compile(r'\\.|["\[\]{}]')  # an escape pair, a quote or a bracket
 # the tokens outside strings: a string's opening quote, punctuation, a constant or a number as the decoder
 # reads them (json.scanner.NUMBER_RE), or any other bare word
@@ -86,7 +87,7 @@ def _locate(text: str, literal: str | None) -> int | None:
         tok, pos = m.group(), m.end()
         if tok == '"':
             try:
-                value, end = json.decoder.scanstring(text, pos)
+                value, end = _STRING.raw_decode(text, m.start())
             except ValueError:
                 return None
             if expect_key and stack and stack[-1][0] is not None:
