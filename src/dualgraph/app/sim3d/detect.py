@@ -27,7 +27,10 @@ class Blob(NamedTuple):
 class Detector(Protocol):
     """Finds target objects in an RGB frame ``[H, W, 3]`` (uint8); returns one :class:`Blob` per object."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """A short name for reports (a plain attribute satisfies it)."""
+        ...
 
     def detect(self, rgb: np.ndarray) -> list[Blob]: ...
 

@@ -36,10 +36,8 @@ from dualgraph.app.sim3d.detect import ColourDetector, Detector
 from dualgraph.app.sim3d.quadrotor import rotor_thrusts
 from dualgraph.app.sim3d.records import Detection, Sim3dExecution, SimConfig
 from dualgraph.app.sim3d.world import World
-from dualgraph.physics.control import ControlConfig, Reference, assign_frames, control_step
-from dualgraph.physics.control.execution import frame_counts
+from dualgraph.physics.control import ControlConfig, PlanWalk, Reference, control_step
 from dualgraph.physics.scenario import TaskCol, UavCol
-from dualgraph.physics.timeline.engine import Timeline
 
 if TYPE_CHECKING:
     from dualgraph.physics.decision import Decision
@@ -117,199 +115,225 @@ def _fly(
 ) -> Sim3dExecution:
     """The flight of :func:`run_plan` in ``world`` (closed by the caller): the control loop at ``cfg.dt``,
     the inner loops and frame rendering at ``sim.hz``, detection at each sensing completion."""
-    n, m_count = scenario.n_uavs, scenario.n_tasks
-    ua, ta = scenario.uav_array, scenario.task_array
-    a_max, v_max = ua[:, UavCol.A_MAX].copy(), ua[:, UavCol.V_MAX].copy()
-    n_sub = round(cfg.dt * sim.hz)
-    t_max = 3.0 * outcome.makespan + 120.0 if sim.t_max is None else sim.t_max
-    plan = [
-        sorted((m for m in range(m_count) if decision.assign[m] == i), key=lambda m: (outcome.start[m], m))
-        for i in range(n)
-    ]
-    n_frames = frame_counts(scenario, frame_size)
-    frame_ranges = tuple(assign_frames(n_frames[m], decision.split[m]) for m in range(m_count))
-    nan = math.nan
-    start, arrive, sen_done = ([nan] * m_count for _ in range(3))
-    compute = Timeline(scenario)
-    ready = compute.ready
-    p, v, rot, w_b = world.state()
-    ref = Reference(p[:, :2], v_max, cfg.ref_accel * a_max)
-    current: list[int | None] = [None] * n
-    nxt = [0] * n
-    climbed = [False] * n
-    landing, landed = False, [False] * n
-    z_ref = p[:, 2].copy()
-    z_goal = np.full(n, sim.cruise_altitude)
-    ground_z = sim.quad.size[2]
-    u_h = np.zeros((n, 2))
-    faults = _Faults()
-    frames: list[list[np.ndarray]] = [[] for _ in range(m_count)]
-    eyes: list[list[np.ndarray]] = [[] for _ in range(m_count)]
-    files: list[list[str]] = [[] for _ in range(m_count)]
-    detections: list[list[Detection]] = [[] for _ in range(m_count)]
-    detect_s: list[dict[int, float]] = [{} for _ in range(m_count)]
-    targets = world.targets
-    render_s, relaxed, sensed = 0.0, 0, 0
-    min_sep = math.inf
-    cos_tilt = math.cos(math.radians(sim.tilt_limit))
-    iu, ju = np.triu_indices(n, 1)
-    ts, ps, vs = [], [], []
-    k_ctrl, t = 0, 0.0
-    dt_phys = 1.0 / sim.hz
+    return _Flight(world, scenario, decision, outcome, cfg, sim, frame_size, detector, out_dir).run(wall0)
 
-    def process(m: int) -> None:
+
+class _Flight:
+    """The state of one :func:`_fly`: the plan walk (:class:`~dualgraph.physics.control.PlanWalk`, shared
+    with the kinematic executor), the bodies, the altitude references, frames, detections and faults."""
+
+    def __init__(
+        self,
+        world: World,
+        scenario: Scenario,
+        decision: Decision,
+        outcome: Outcome,
+        cfg: ControlConfig,
+        sim: SimConfig,
+        frame_size: float,
+        detector: Detector,
+        out_dir: Path | None,
+    ):
+        n, m_count = scenario.n_uavs, scenario.n_tasks
+        ua = scenario.uav_array
+        self.world, self.decision, self.cfg, self.sim = world, decision, cfg, sim
+        self.detector, self.out_dir = detector, out_dir
+        self.n, self.m_count = n, m_count
+        self.a_max, self.v_max = ua[:, UavCol.A_MAX].copy(), ua[:, UavCol.V_MAX].copy()
+        self.n_sub = round(cfg.dt * sim.hz)
+        self.dt_phys = 1.0 / sim.hz
+        self.t_max = 3.0 * outcome.makespan + 120.0 if sim.t_max is None else sim.t_max
+        self.walk = PlanWalk(scenario, decision, outcome, frame_size)
+        self.p, self.v, self.rot, self.w_b = world.state()
+        self.ref = Reference(self.p[:, :2], self.v_max, cfg.ref_accel * self.a_max)
+        self.climbed = [False] * n
+        self.landing, self.landed = False, [False] * n
+        self.z_ref = self.p[:, 2].copy()
+        self.z_goal = np.full(n, sim.cruise_altitude)
+        self.ground_z = sim.quad.size[2]
+        self.u_h = np.zeros((n, 2))
+        self.faults = _Faults()
+        self.frames: list[list[np.ndarray]] = [[] for _ in range(m_count)]
+        self.eyes: list[list[np.ndarray]] = [[] for _ in range(m_count)]
+        self.files: list[list[str]] = [[] for _ in range(m_count)]
+        self.detections: list[list[Detection]] = [[] for _ in range(m_count)]
+        self.detect_s: list[dict[int, float]] = [{} for _ in range(m_count)]
+        self.render_s, self.relaxed = 0.0, 0
+        self.min_sep = math.inf
+        self.cos_tilt = math.cos(math.radians(sim.tilt_limit))
+        self.iu, self.ju = np.triu_indices(n, 1)
+
+    def run(self, wall0: float) -> Sim3dExecution:
+        """The control loop until every UAV has landed after the last sensing job (or ``t_max``)."""
+        walk, cfg, sim = self.walk, self.cfg, self.sim
+        ts: list[float] = []
+        ps: list[np.ndarray] = []
+        vs: list[np.ndarray] = []
+        k_ctrl, t = 0, 0.0
+        while t <= self.t_max:
+            for m in walk.end_sensing(t):  # sensing completions -> detection and block arrivals
+                self._process(m)
+            if walk.all_sensed and not self.landing:
+                self.landing = True
+                self.z_goal[:] = self.ground_z
+            if self.landing and all(self.landed):
+                break
+            walk.depart(t, self.ref, self.p[:, :2], can_leave=self.climbed)
+            p_ref, v_ref, ref_done = self.ref.at()
+            at_alt = [abs(self.p[i, 2] - sim.cruise_altitude) <= sim.alt_tol for i in range(self.n)]
+            walk.check_arrivals(t, self.p[:, :2], self.v[:, :2], self.ref, ref_done, cfg, can_arrive=at_alt)
+            self._control(p_ref, v_ref)
+            self.ref.advance(self.p[:, :2], p_ref, cfg.dt, cfg.lag)
+            ts.append(t), ps.append(self.p.copy()), vs.append(self.v.copy())
+            for sub in range(self.n_sub):  # the inner loops at the physics rate
+                self._physics_step(k_ctrl * cfg.dt + (sub + 1) * self.dt_phys)  # the time after the step
+            self._check_bodies(t)
+            k_ctrl += 1
+            t = k_ctrl * cfg.dt
+        else:
+            self.faults.add("timeout", None, t, f"stopped at t_max = {self.t_max:.1f} s")
+        ts.append(t), ps.append(self.p.copy()), vs.append(self.v.copy())
+        return self._result(t, ts, ps, vs, wall0)
+
+    def _process(self, m: int) -> None:
         """Detect on task m's frames, each computing UAV its own range; save the frames."""
-        for r in frame_ranges[m]:
+        sim, frames, eyes = self.sim, self.frames, self.eyes
+        for r in self.walk.frames[m]:
             t0 = time.perf_counter()
-            found = [(k, detector.detect(frames[m][k])) for k in range(r.start, r.stop)]
-            detect_s[m][r.j] = time.perf_counter() - t0
+            found = [(k, self.detector.detect(frames[m][k])) for k in range(r.start, r.stop)]
+            self.detect_s[m][r.j] = time.perf_counter() - t0
             for k, blobs in found:
                 for b in blobs:
                     x, y = sim.camera.ground_point(eyes[m][k], b.row, b.col, sim.target_height)
-                    dist = [math.hypot(x - g.x, y - g.y) for g in targets]
+                    dist = [math.hypot(x - g.x, y - g.y) for g in self.world.targets]
                     g = int(np.argmin(dist))
                     hit = g if dist[g] <= sim.match_tol else None
-                    detections[m].append(Detection(k, r.j, round(x, 3), round(y, 3), b.area, hit))
-        if out_dir is not None:
+                    self.detections[m].append(Detection(k, r.j, round(x, 3), round(y, 3), b.area, hit))
+        if self.out_dir is not None:
             from PIL import Image
 
             for k, img in enumerate(frames[m]):
-                path = out_dir / f"task{m}_{k:03d}.png"
+                path = self.out_dir / f"task{m}_{k:03d}.png"
                 Image.fromarray(img).save(path)
-                files[m].append(path.name)
+                self.files[m].append(path.name)
         frames[m] = []
 
-    while t <= t_max:
-        for i in range(n):  # sensing completions -> detection and block arrivals
-            m = current[i]
-            if m is not None and sen_done[m] <= t:
-                current[i] = None
-                sensed += 1
-                process(m)
-                shift = sen_done[m] - outcome.sensing_done[m]
-                blocks = [(b.arrival + shift, b.j, b.data, b.finish - b.start) for b in outcome.blocks[m]]
-                compute.sensed(m, sen_done[m], blocks)
-        compute.compute_until(t)
-        if sensed == m_count and not landing:
-            landing = True
-            z_goal[:] = ground_z
-        if landing and all(landed):
-            break
-        for i in range(n):  # departures
-            if climbed[i] and current[i] is None and nxt[i] < len(plan[i]):
-                m = plan[i][nxt[i]]
-                if ready[m] is not None and ready[m] <= t:  # type: ignore[operator]
-                    current[i], nxt[i], start[m] = m, nxt[i] + 1, t
-                    ref.go(i, p[i, :2], outcome.waypoint[m])
-        p_ref, v_ref, ref_done = ref.at()
-        for i in range(n):  # arrivals
-            m = current[i]
-            at_alt = abs(p[i, 2] - sim.cruise_altitude) <= sim.alt_tol
-            if (
-                m is not None
-                and math.isnan(arrive[m])
-                and at_alt
-                and math.hypot(*v[i, :2]) <= cfg.arrive_speed
-            ):
-                gap = np.linalg.norm(p[:, :2] - ref.goal[i], axis=-1)
-                tol = cfg.arrive_tol if ref_done[i] else -1.0
-                if np.delete(gap, i).min(initial=math.inf) < cfg.d_min:
-                    tol = cfg.arrive_tol + cfg.d_min
-                if gap[i] <= tol:
-                    arrive[m] = t
-                    sen_done[m] = t + ta[m, TaskCol.DATA] / ua[i, UavCol.SENSE_RATE]
-        air = np.array([not landed[i] for i in range(n)])
-        u_h[:] = 0.0
+    def _control(self, p_ref: np.ndarray, v_ref: np.ndarray) -> None:
+        """The horizontal command ``u_h`` of every airborne UAV: PD + CBF filter (landed UAVs: zero)."""
+        air = np.array([not landed for landed in self.landed])
+        self.u_h[:] = 0.0
         if air.any():
             idx = np.nonzero(air)[0]
+            p, v = self.p, self.v
             u, r = control_step(
-                p[idx, :2], v[idx, :2], p_ref[idx], v_ref[idx], ref.goal[idx], a_max[idx], v_max[idx], cfg
+                p[idx, :2],
+                v[idx, :2],
+                p_ref[idx],
+                v_ref[idx],
+                self.ref.goal[idx],
+                self.a_max[idx],
+                self.v_max[idx],
+                self.cfg,
             )
-            u_h[idx] = u
-            relaxed += r
-        ref.advance(p[:, :2], p_ref, cfg.dt, cfg.lag)
-        ts.append(t), ps.append(p.copy()), vs.append(v.copy())
-        for sub in range(n_sub):  # the inner loops at the physics rate
-            step = np.clip(z_goal - z_ref, -sim.climb_speed * dt_phys, sim.climb_speed * dt_phys)
-            z_ref += step
-            vz_ref = step / dt_phys
-            a_z = sim.kp_z * (z_ref - p[:, 2]) + sim.kv_z * (vz_ref - v[:, 2])
-            a_des = np.column_stack([u_h, np.clip(a_z, -a_max, a_max)])
-            f, tau_z = rotor_thrusts(a_des, rot, w_b, sim.quad)
-            for i in range(n):
-                if landed[i]:
-                    f[i], tau_z[i] = 0.0, 0.0
-            world.actuate(p, rot, f, tau_z)
-            world.step()
-            p, v, rot, w_b = world.state()
-            t_phys = k_ctrl * cfg.dt + (sub + 1) * dt_phys  # time after this physics step
-            for i in range(n):
-                m = current[i]
-                if m is not None and not math.isnan(arrive[m]):  # frames evenly over the sensing time
-                    k = len(frames[m])
-                    t_sen = sen_done[m] - arrive[m]
-                    while k < n_frames[m] and t_phys >= arrive[m] + (k + 0.5) * t_sen / n_frames[m]:
-                        r0 = time.perf_counter()
-                        frames[m].append(world.render_down(p[i]))
-                        eyes[m].append(world.eye(p[i]))
-                        render_s += time.perf_counter() - r0
-                        k += 1
-            if n > 1:
-                d = np.linalg.norm(p[iu] - p[ju], axis=-1)
-                k = int(np.argmin(d))
-                if d[k] < min_sep:
-                    min_sep = float(d[k])
-                if d[k] < cfg.d_min:
-                    faults.add(
-                        "separation", [int(iu[k]), int(ju[k])], t_phys, f"{d[k]:.2f} m < d_min {cfg.d_min} m"
-                    )
-        for i in range(n):  # faults and state changes, at the control rate
-            if not climbed[i] and p[i, 2] >= sim.cruise_altitude - sim.alt_tol:
-                climbed[i] = True
-            if rot[i, 2, 2] < cos_tilt:
-                faults.add("fall", i, t, f"tilt {math.degrees(math.acos(max(-1.0, rot[i, 2, 2]))):.0f} deg")
-            if climbed[i] and not landing and world.touches_ground(i):
-                faults.add("fall", i, t, "ground contact in flight")
-            if landing and not landed[i] and p[i, 2] <= ground_z + 0.05 and abs(v[i, 2]) < 0.3:
-                landed[i] = True
-        for i, j in world.uav_contacts():
-            faults.add("collision", [i, j], t, "UAV bodies in contact")
-        k_ctrl += 1
-        t = k_ctrl * cfg.dt
-    else:
-        faults.add("timeout", None, t, f"stopped at t_max = {t_max:.1f} s")
-    ts.append(t), ps.append(p.copy()), vs.append(v.copy())
-    for m in range(m_count):
-        if math.isnan(arrive[m]):
-            faults.add("not_reached", int(decision.assign[m]), t, f"task {m} region not reached by {t:.1f} s")
-    compute.compute_until(math.inf)
-    finish = [nan if f is None else f for f in compute.finish]
-    blocks = tuple(tuple(sorted(b)) for b in compute.blocks)
-    model_s = tuple({int(b.j): float(b.finish - b.start) for b in blocks[m]} for m in range(m_count))
-    found = tuple(any(d.target == m for d in detections[m]) for m in range(m_count))
-    completed = not any(math.isnan(f) for f in finish)
-    return Sim3dExecution(
-        start=tuple(start),
-        arrive=tuple(arrive),
-        sensing_done=tuple(sen_done),
-        finish=tuple(finish),
-        blocks=blocks,
-        makespan=float(max(finish)) if completed else math.inf,
-        timeline_makespan=outcome.makespan,
-        frames=frame_ranges,
-        n_frames=n_frames,
-        frame_files=tuple(tuple(f) for f in files),
-        detections=tuple(tuple(d) for d in detections),
-        targets=tuple((g.task, g.x, g.y) for g in targets),
-        found=found,
-        detect_seconds=tuple(detect_s),
-        model_seconds=model_s,
-        t=np.array(ts),
-        p=np.stack(ps),
-        v=np.stack(vs),
-        min_separation=min_sep,
-        n_relaxed=relaxed,
-        faults=tuple(faults.items),
-        wall_seconds=time.perf_counter() - wall0,
-        render_seconds=render_s,
-    )
+            self.u_h[idx] = u
+            self.relaxed += r
+
+    def _physics_step(self, t_phys: float) -> None:
+        """One physics step: the altitude PD, rotor thrusts, the bodies; then the frames due by ``t_phys``
+        and the separation check."""
+        sim, dt_phys, a_max = self.sim, self.dt_phys, self.a_max
+        step = np.clip(self.z_goal - self.z_ref, -sim.climb_speed * dt_phys, sim.climb_speed * dt_phys)
+        self.z_ref += step
+        vz_ref = step / dt_phys
+        a_z = sim.kp_z * (self.z_ref - self.p[:, 2]) + sim.kv_z * (vz_ref - self.v[:, 2])
+        a_des = np.column_stack([self.u_h, np.clip(a_z, -a_max, a_max)])
+        f, tau_z = rotor_thrusts(a_des, self.rot, self.w_b, sim.quad)
+        for i in range(self.n):
+            if self.landed[i]:
+                f[i], tau_z[i] = 0.0, 0.0
+        self.world.actuate(self.p, self.rot, f, tau_z)
+        self.world.step()
+        self.p, self.v, self.rot, self.w_b = self.world.state()
+        self._render_frames(t_phys)
+        self._check_separation(t_phys)
+
+    def _render_frames(self, t_phys: float) -> None:
+        """Render each sensing UAV's frames due by ``t_phys`` (evenly spread over its sensing time)."""
+        walk, n_frames = self.walk, self.walk.n_frames
+        arrive, sen_done = walk.arrive, walk.sensing_done
+        for i, m in enumerate(walk.current):
+            if m is not None and not math.isnan(arrive[m]):
+                k = len(self.frames[m])
+                t_sen = sen_done[m] - arrive[m]
+                while k < n_frames[m] and t_phys >= arrive[m] + (k + 0.5) * t_sen / n_frames[m]:
+                    r0 = time.perf_counter()
+                    self.frames[m].append(self.world.render_down(self.p[i]))
+                    self.eyes[m].append(self.world.eye(self.p[i]))
+                    self.render_s += time.perf_counter() - r0
+                    k += 1
+
+    def _check_separation(self, t_phys: float) -> None:
+        """Track the smallest UAV distance; one below ``d_min`` is a ``separation`` fault."""
+        if self.n > 1:
+            iu, ju, d_min = self.iu, self.ju, self.cfg.d_min
+            d = np.linalg.norm(self.p[iu] - self.p[ju], axis=-1)
+            k = int(np.argmin(d))
+            if d[k] < self.min_sep:
+                self.min_sep = float(d[k])
+            if d[k] < d_min:
+                self.faults.add(
+                    "separation", [int(iu[k]), int(ju[k])], t_phys, f"{d[k]:.2f} m < d_min {d_min} m"
+                )
+
+    def _check_bodies(self, t: float) -> None:
+        """Faults and state changes at the control rate: climbed, falls (tilt, ground contact in flight),
+        landed, and body contacts (``collision``)."""
+        sim, p, v, rot, landing = self.sim, self.p, self.v, self.rot, self.landing
+        for i in range(self.n):
+            if not self.climbed[i] and p[i, 2] >= sim.cruise_altitude - sim.alt_tol:
+                self.climbed[i] = True
+            if rot[i, 2, 2] < self.cos_tilt:
+                self.faults.add(
+                    "fall", i, t, f"tilt {math.degrees(math.acos(max(-1.0, rot[i, 2, 2]))):.0f} deg"
+                )
+            if self.climbed[i] and not landing and self.world.touches_ground(i):
+                self.faults.add("fall", i, t, "ground contact in flight")
+            if landing and not self.landed[i] and p[i, 2] <= self.ground_z + 0.05 and abs(v[i, 2]) < 0.3:
+                self.landed[i] = True
+        for i, j in self.world.uav_contacts():
+            self.faults.add("collision", [i, j], t, "UAV bodies in contact")
+
+    def _result(
+        self, t: float, ts: list[float], ps: list[np.ndarray], vs: list[np.ndarray], wall0: float
+    ) -> Sim3dExecution:
+        walk, m_count = self.walk, self.m_count
+        for m in range(m_count):
+            if math.isnan(walk.arrive[m]):
+                self.faults.add(
+                    "not_reached",
+                    int(self.decision.assign[m]),
+                    t,
+                    f"task {m} region not reached by {t:.1f} s",
+                )
+        times = walk.times()
+        blocks = times.blocks
+        model_s = tuple({int(b.j): float(b.finish - b.start) for b in blocks[m]} for m in range(m_count))
+        detections = self.detections
+        targets = self.world.targets
+        return Sim3dExecution(
+            **vars(times),
+            frame_files=tuple(tuple(f) for f in self.files),
+            detections=tuple(tuple(d) for d in detections),
+            targets=tuple((g.task, g.x, g.y) for g in targets),
+            found=tuple(any(d.target == m for d in detections[m]) for m in range(m_count)),
+            detect_seconds=tuple(self.detect_s),
+            model_seconds=model_s,
+            t=np.array(ts),
+            p=np.stack(ps),
+            v=np.stack(vs),
+            min_separation=self.min_sep,
+            n_relaxed=self.relaxed,
+            faults=tuple(self.faults.items),
+            wall_seconds=time.perf_counter() - wall0,
+            render_seconds=self.render_s,
+        )

@@ -11,8 +11,7 @@ import numpy as np
 
 from dualgraph.app.sim3d.quadrotor import QuadParams
 from dualgraph.app.sim3d.world import Camera
-from dualgraph.physics.control import FrameRange
-from dualgraph.physics.timeline.outcome import Block
+from dualgraph.physics.control import PlanTimes
 
 
 @dataclass(frozen=True)
@@ -68,7 +67,8 @@ class SimConfig:
                 extra = sorted(set(sub) - names)
                 if extra:
                     raise ValueError(f"sim.{key}: unknown keys {extra} (known: {sorted(names)})")
-                kw[key] = typ(**{k: tuple(v) if isinstance(v, list) else v for k, v in sub.items()})
+                sub_kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in sub.items()}
+                kw[key] = typ(**sub_kw)
         return cls(**kw)
 
 
@@ -86,31 +86,23 @@ class Detection:
 
 
 @dataclass(frozen=True)
-class Sim3dExecution:
-    """The result of :func:`run_plan`. Per-task tuples are in task order; times in simulated seconds.
+class Sim3dExecution(PlanTimes):
+    """The result of :func:`run_plan`: its :class:`~dualgraph.physics.control.PlanTimes` (start, arrive,
+    sensing_done, finish, blocks, makespan, timeline_makespan, frames, n_frames; ``start`` is the departure,
+    ``arrive`` the arrival over the region) and what the 3-D simulation adds. Per-task tuples are in task
+    order; times in simulated seconds.
 
     Attributes:
-        start, arrive, sensing_done, finish: departure, arrival over the region, ``C_m^sen`` and ``F_m``.
-        blocks: compute blocks (the timeline's compute stage on the simulated sensing times).
-        makespan / timeline_makespan: ``max_m F_m`` here / in the outcome. frames, n_frames: frame ranges
-        per computing UAV and counts. frame_files: saved PNGs per task (empty when not saved).
+        frame_files: saved PNGs per task (empty when not saved).
         detections: per task. targets: scene targets ``(task, x, y)``. found: per task, whether its own
-        target was detected in its frames. detect_seconds / model_seconds: per task and computing UAV,
-        measured detector wall time on its frames and the model's ``kappa c L / f``.
+            target was detected in its frames. detect_seconds / model_seconds: per task and computing UAV,
+            measured detector wall time on its frames and the model's ``kappa c L / f``.
         t, p, v: control-rate samples ``[T]``, ``[T, N, 3]``. min_separation: smallest UAV distance at the
-        physics rate (m). n_relaxed: UAV-steps with relaxed CBF. faults: physics faults (module docstring).
+            physics rate (m). n_relaxed: UAV-steps with relaxed CBF. faults: physics faults (see
+            :mod:`~dualgraph.app.sim3d.executor`).
         wall_seconds: wall time of the run; render_seconds: of which rendering.
     """
 
-    start: tuple[float, ...]
-    arrive: tuple[float, ...]
-    sensing_done: tuple[float, ...]
-    finish: tuple[float, ...]
-    blocks: tuple[tuple[Block, ...], ...]
-    makespan: float
-    timeline_makespan: float
-    frames: tuple[tuple[FrameRange, ...], ...]
-    n_frames: tuple[int, ...]
     frame_files: tuple[tuple[str, ...], ...]
     detections: tuple[tuple[Detection, ...], ...]
     targets: tuple[tuple[int, float, float], ...]

@@ -50,7 +50,9 @@ class Camera:
         """Focal length in pixels."""
         return 0.5 * self.height / math.tan(math.radians(self.fov) / 2.0)
 
-    def ground_point(self, eye: Sequence[float], row: float, col: float, plane_z: float = 0.0) -> tuple:
+    def ground_point(
+        self, eye: Sequence[float] | np.ndarray, row: float, col: float, plane_z: float = 0.0
+    ) -> tuple:
         """The point ``(x, y)`` on the plane ``z = plane_z`` seen at pixel ``(row, col)`` (0-based, centre of
         the top-left pixel at (0, 0)) from a nadir camera at ``eye``."""
         h = eye[2] - plane_z

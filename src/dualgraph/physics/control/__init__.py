@@ -18,12 +18,22 @@ from dualgraph.physics.control.dynamics import (
     project_control_cvxpy,
     safety_filter,
 )
-from dualgraph.physics.control.execution import Execution, FrameRange, assign_frames, execute, frame_counts
+from dualgraph.physics.control.execution import (
+    Execution,
+    FrameRange,
+    PlanTimes,
+    PlanWalk,
+    assign_frames,
+    execute,
+    frame_counts,
+)
 
 __all__ = [
     "ControlConfig",
     "Execution",
     "FrameRange",
+    "PlanTimes",
+    "PlanWalk",
     "Reference",
     "Trajectory",
     "assign_frames",
