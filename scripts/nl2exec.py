@@ -43,7 +43,7 @@ def main(cfg: DictConfig) -> None:
     print(report(graph, sc, dec, out, trap, ex, source))
     run_dir = HydraConfig.get().runtime.output_dir
     plot_trajectories(os.path.join(run_dir, "trajectories.png"), graph, sc, dec, ex)
-    plot_gantt(os.path.join(run_dir, "gantt.png"), graph, out, ex)
+    plot_gantt(os.path.join(run_dir, "gantt.png"), [t.name for t in graph.tasks], out, ex)
     summary = {
         "task_graph": graph.to_dict(),
         "decision": dec.to_dict(),

@@ -31,8 +31,8 @@ matplotlib.use("Agg")
 
 from dualgraph.app.sim3d import ColourDetector, SimConfig, run_plan  # noqa: E402
 from dualgraph.app.sim3d import experiment as exp  # noqa: E402
-from dualgraph.app.sim3d.plots import fig_experiment, plot_gantt_3d, plot_trajectories_3d  # noqa: E402
-from dualgraph.experiments.application import plan  # noqa: E402
+from dualgraph.app.sim3d.plots import fig_experiment, plot_trajectories_3d  # noqa: E402
+from dualgraph.experiments.application import plan, plot_gantt  # noqa: E402
 from dualgraph.language import TaskGraph, text_to_graph  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,7 +65,7 @@ def run(cfg: DictConfig) -> None:
     summary.update(task_graph=graph.to_dict(), decision=dec.to_dict(), decision_source=source)
     (run_dir / "execution.json").write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
     plot_trajectories_3d(str(run_dir / "trajectories_3d.png"), sc, ex, names)
-    plot_gantt_3d(str(run_dir / "gantt.png"), names, out, ex)
+    plot_gantt(str(run_dir / "gantt.png"), names, out, ex, label="3-D simulation")
     print(f"decision ({source}): assign {list(dec.assign)}")
     print(
         f"{'task':>6} {'UAV':>4} {'start':>7} {'arrive':>7} {'sensed':>7} {'finish':>7} {'frames':>6} found"

@@ -1,16 +1,18 @@
 """The application case (paper Sec. IV-B): the decision for a scenario built from text, the printed report and
-the two figures (trajectories, Gantt chart of timeline vs kinematic execution) of ``scripts/nl2exec.py``."""
+the two figures (trajectories, Gantt chart of timeline vs kinematic execution) of ``scripts/nl2exec.py``;
+:func:`plot_gantt` also draws the 3-D case's."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
     from dualgraph.language import TaskGraph
-    from dualgraph.physics.control.execution import Execution
+    from dualgraph.physics.control.execution import Execution, PlanTimes
     from dualgraph.physics.decision import Decision
     from dualgraph.physics.scenario import Scenario
     from dualgraph.physics.timeline import Outcome
@@ -120,36 +122,37 @@ def plot_trajectories(path: str, graph: TaskGraph, sc: Scenario, dec: Decision, 
     plt.close(fig)
 
 
-def plot_gantt(path: str, graph: TaskGraph, out: Outcome, ex: Execution) -> None:
-    """Gantt charts of the timeline's and the kinematic execution's flight, sensing and computing, saved to
-    ``path``."""
+def plot_gantt(
+    path: str, names: Sequence[str], out: Outcome, ex: PlanTimes, label: str = "kinematic"
+) -> None:
+    """Gantt charts of a plan on the timeline and as executed (``ex``: the kinematic executor's
+    :class:`~dualgraph.physics.control.Execution` or the 3-D case's ``Sim3dExecution``, named ``label``):
+    flight, sensing and computing per UAV, saved to ``path``. A task never reached is left out."""
     import matplotlib.pyplot as plt
 
     n = out.n_uavs
     fig, axes = plt.subplots(2, 1, figsize=(9, 1.0 + 0.9 * n), sharex=True)
+    arrive_tl = [s + f for s, f in zip(out.start, out.fly_time, strict=True)]
     runs = (
-        (
-            "timeline (constant speed)",
-            out.start,
-            [s + f for s, f in zip(out.start, out.fly_time, strict=True)],
-            out.sensing_done,
-            out.blocks,
-        ),
-        ("kinematic", ex.start, ex.arrive, ex.sensing_done, ex.blocks),
+        ("timeline (constant speed)", out.start, arrive_tl, out.sensing_done, out.blocks),
+        (label, ex.start, ex.arrive, ex.sensing_done, ex.blocks),
     )
     for ax, (title, start, arrive, done, blocks) in zip(axes, runs, strict=True):
-        for m, t in enumerate(graph.tasks):
+        for m, name in enumerate(names):
             i = out.sensing_uav[m]
+            if np.isnan(arrive[m]):
+                continue
             ax.barh(
                 2 * i + 1, arrive[m] - start[m], left=start[m], color="lightsteelblue", edgecolor="k", lw=0.3
             )
             ax.barh(2 * i + 1, done[m] - arrive[m], left=arrive[m], color="steelblue", edgecolor="k", lw=0.3)
-            ax.text(arrive[m], 2 * i + 1, t.name, va="center", ha="left", fontsize=7, color="w")
+            ax.text(arrive[m], 2 * i + 1, name, va="center", ha="left", fontsize=7, color="w")
             for b in blocks[m]:
                 ax.barh(2 * b.j, b.finish - b.start, left=b.start, color="darkorange", edgecolor="k", lw=0.3)
-                ax.text(b.start, 2 * b.j, t.name, va="center", ha="left", fontsize=7)
+                ax.text(b.start, 2 * b.j, name, va="center", ha="left", fontsize=7)
         ax.set_yticks(range(2 * n), [f"UAV {k // 2} {'sense' if k % 2 else 'compute'}" for k in range(2 * n)])
-        ax.set_title(f"{title}: makespan {max(b.finish for bl in blocks for b in bl):.1f} s")
+        finish = [b.finish for bl in blocks for b in bl]
+        ax.set_title(f"{title}: makespan {max(finish, default=float('nan')):.1f} s")
         ax.invert_yaxis()
     axes[-1].set_xlabel("time (s)  [light: flight, blue: sensing, orange: computing]")
     fig.tight_layout()
