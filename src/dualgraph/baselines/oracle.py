@@ -239,8 +239,6 @@ def local_assignment_values(
     pinned, from the best evaluated assignment with ``Y_m = i``. About
     ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
     """
-    from dualgraph.baselines.heft import HEFT
-
     if max_sweeps < 1:
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
     if refine < 0:
@@ -257,25 +255,7 @@ def local_assignment_values(
             v = seen[a] = (-objective(out, w_success, w_time), out.makespan)
         return v
 
-    if not starts and not heft_start:
-        raise ValueError("starts: give at least one start when heft_start is False")
-    heft = (
-        [HEFT(topology=rule.topology, splits=(rule.split,)).decide(scenario, timeline).assign]
-        if heft_start
-        else []
-    )
-    firsts = []
-    for st in (*starts, *heft):
-        if len(st) != scenario.n_tasks:
-            raise ValueError(
-                f"starts: each start assigns all {scenario.n_tasks} tasks, got {len(st)} entries"
-            )
-        a = list(job.fixed)
-        for m in job.pending:
-            a[m] = int(st[m])
-        if not all(0 <= i < n for i in a):
-            raise ValueError(f"starts: UAV indices must be in [0, {n}), got {list(st)}")
-        firsts.append(tuple(a))
+    firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
 
     def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
         best = value(cur)
@@ -305,13 +285,58 @@ def local_assignment_values(
             others = [k for k in job.pending if k != m]
             for i in range(n):
                 descend(best_with(m, i), refine, others)
-    q = np.full((scenario.n_tasks, n), np.nan)
-    for a, (negobj, _) in seen.items():
-        for m in job.pending:
-            if not q[m, a[m]] >= -negobj:  # NaN or lower
-                q[m, a[m]] = -negobj
+    q = _row_values(seen, job.pending, (scenario.n_tasks, n))
     arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
     return list(arg), q, len(seen)
+
+
+def _row_values(
+    seen: dict[tuple[int, ...], tuple[float, float]], pending: Sequence[int], shape: tuple[int, int]
+) -> np.ndarray:
+    """``Q[m, i]``: the best objective over the evaluated assignments (``seen``: assignment -> (-objective,
+    makespan)) with ``Y_m = i``, for the pending tasks m; NaN elsewhere."""
+    q = np.full(shape, np.nan)
+    for a, (negobj, _) in seen.items():
+        for m in pending:
+            if not q[m, a[m]] >= -negobj:  # NaN or lower
+                q[m, a[m]] = -negobj
+    return q
+
+
+def _local_starts(
+    job: _OracleJob,
+    scenario: Scenario,
+    timeline: Timeline | None,
+    rule: DecisionRule,
+    starts: Sequence[Sequence[int]],
+    heft_start: bool,
+) -> list[tuple[int, ...]]:
+    """The starts of :func:`local_assignment_values` as full assignments (started tasks keep their UAV):
+    ``starts``, then HEFT's under ``rule`` if ``heft_start``; a start of the wrong length or with a UAV index
+    out of range is a named error."""
+    from dualgraph.baselines.heft import HEFT
+
+    if not starts and not heft_start:
+        raise ValueError("starts: give at least one start when heft_start is False")
+    heft = (
+        [HEFT(topology=rule.topology, splits=(rule.split,)).decide(scenario, timeline).assign]
+        if heft_start
+        else []
+    )
+    n = scenario.n_uavs
+    firsts = []
+    for st in (*starts, *heft):
+        if len(st) != scenario.n_tasks:
+            raise ValueError(
+                f"starts: each start assigns all {scenario.n_tasks} tasks, got {len(st)} entries"
+            )
+        a = list(job.fixed)
+        for m in job.pending:
+            a[m] = int(st[m])
+        if not all(0 <= i < n for i in a):
+            raise ValueError(f"starts: UAV indices must be in [0, {n}), got {list(st)}")
+        firsts.append(tuple(a))
+    return firsts
 
 
 class LocalSearch(Method):
