@@ -251,15 +251,15 @@ class _DeadlineSocket:
         return io.BufferedReader(_DeadlineReader(raw, self._sock, self._deadline))
 
 
-def _deadline_connection(base: type, deadline: float) -> type:
-    class _Connection(base):  # type: ignore[misc, valid-type]
+def _deadline_connection(base: Any, deadline: float) -> Any:
+    class _Connection(base):
         def connect(self) -> None:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise TimeoutError("deadline passed")
             self.timeout = left
             super().connect()
-            self.sock = _DeadlineSocket(self.sock, deadline)
+            self.sock = _DeadlineSocket(self.sock, deadline)  # type: ignore[has-type]
 
     return _Connection
 
@@ -279,7 +279,7 @@ class _HTTPSHandler(urllib.request.HTTPSHandler):
         self._conn = _deadline_connection(http.client.HTTPSConnection, deadline)
 
     def https_open(self, req: Any) -> Any:
-        return self.do_open(self._conn, req, context=self._context)
+        return self.do_open(self._conn, req, context=self._context)  # type: ignore[attr-defined]
 
 
 class _RedirectHandler(urllib.request.HTTPRedirectHandler):
