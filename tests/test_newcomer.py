@@ -247,7 +247,8 @@ def test_evaluate_refuses_to_overwrite_and_bad_arguments(tmp_path, capsys):
     assert "--baselines" in line and "nope" in line
     line = _evaluate_in_process(capsys, "--checkpoint", str(CKPT), "--out", str(tmp_path))
     assert "--out" in line and "directory" in line
-    assert not (tmp_path / "other.csv").exists()
+    # the refused runs wrote nothing: not quality.csv2, nothing into the directory given as --out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["quality.csv"]
 
 
 def test_evaluate_writes_its_own_run_folder(tmp_path):
