@@ -347,6 +347,16 @@ def test_step_after_end_raises():
         env.step(env.action_space.sample())
 
 
+def test_scenario_and_timeline_before_reset_raise():
+    env = UAVTaskAllocationEnv(n_tasks=2)
+    for name in ("scenario", "timeline"):
+        with pytest.raises(RuntimeError, match=r"call reset\(\) first"):
+            getattr(env, name)
+    assert env.render() is None
+    env.reset(seed=0)
+    assert env.timeline.scenario is env.scenario and env.scenario.n_tasks == 2
+
+
 # ---------------------------------------------------------------------------------------------- sources
 def test_scenario_sources(tmp_path):
     scs = [scenario(10, n_tasks=2), scenario(11, n_tasks=4)]
