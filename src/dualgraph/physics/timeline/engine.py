@@ -237,8 +237,9 @@ class Timeline(TimelineState):
         same order as one uninterrupted run).
 
         One loop over local names for the sensing commits and the block arrivals (the simulator's hot path);
-        the choice of the next sensing start (:meth:`_next_candidate`, once per change of the ready set) and
-        the epoch pause (:meth:`_passed_epoch`) are methods.
+        the choice of the next sensing start (:meth:`_next_candidate`, after a sensing commit, a decision or
+        a release that the incremental update does not cover) and the epoch pause (:meth:`_passed_epoch`)
+        are methods.
         """
         if not self._applied:
             raise RuntimeError("Timeline.run: call apply() with a decision first")
