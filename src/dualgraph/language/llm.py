@@ -1,6 +1,6 @@
 """Text to task graph with an OpenAI-compatible chat-completions endpoint (paper Sec. IV-B), stdlib only.
 
-The model's reply is untrusted data: it is parsed with :func:`dualgraph.physics.errors.parse_json` (the
+The model's reply is untrusted data: it is parsed with :func:`dualgraph.physics.jsonio.parse_json` (the
 bounded, strict JSON reader of every input file) and validated by :meth:`TaskGraph.from_dict`, never
 executed. An invalid reply (not
 JSON, nested too deeply, a number out of range, or failing validation) is answered with a user message
@@ -33,7 +33,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from dualgraph.language.schema import TASK_GRAPH_JSON_SCHEMA, TaskGraph
-from dualgraph.physics.errors import ValidationError, parse_json
+from dualgraph.physics.errors import ValidationError
+from dualgraph.physics.jsonio import parse_json
 
 DEFAULT_API_KEY_ENV = "DUALGRAPH_LLM_API_KEY"
 _ECHO_LIMIT = 4000  # characters of a bad reply echoed back to the model
@@ -250,15 +251,15 @@ class _DeadlineSocket:
         return io.BufferedReader(_DeadlineReader(raw, self._sock, self._deadline))
 
 
-def _deadline_connection(base: type, deadline: float) -> type:
-    class _Connection(base):  # type: ignore[misc, valid-type]
+def _deadline_connection(base: Any, deadline: float) -> Any:
+    class _Connection(base):
         def connect(self) -> None:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise TimeoutError("deadline passed")
             self.timeout = left
             super().connect()
-            self.sock = _DeadlineSocket(self.sock, deadline)
+            self.sock = _DeadlineSocket(self.sock, deadline)  # type: ignore[has-type]
 
     return _Connection
 
@@ -278,7 +279,7 @@ class _HTTPSHandler(urllib.request.HTTPSHandler):
         self._conn = _deadline_connection(http.client.HTTPSConnection, deadline)
 
     def https_open(self, req: Any) -> Any:
-        return self.do_open(self._conn, req, context=self._context)
+        return self.do_open(self._conn, req, context=self._context)  # type: ignore[attr-defined]
 
 
 class _RedirectHandler(urllib.request.HTTPRedirectHandler):
