@@ -101,7 +101,7 @@ def test_random_actions_finish_within_m_plus_one_steps():
         assert infos[-1]["n_success"] == out.n_success and infos[-1]["makespan"] == out.makespan
         assert [i["epoch"] for i in infos[1:]] == list(range(len(rewards)))
         assert infos[-1]["reconfigurations"] == len(rewards) - 1
-        assert observations[-1]["done"][:m].all() and not observations[-1]["pending"].any()
+        assert observations[-1]["finished"][:m].all() and not observations[-1]["pending"].any()
 
 
 # ---------------------------------------------------------------------------------------------- semantics

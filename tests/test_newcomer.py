@@ -124,8 +124,8 @@ def test_act_env_is_the_greedy_act_and_forward(policy):
     assert action["assign"].dtype == np.int64 and action["split"].shape == (6, 5)
     batched = {k: np.stack([v, v]) for k, v in obs.items()}
     both = policy.act_env(batched)
-    assert isinstance(both, list) and len(both) == 2
-    assert all(np.array_equal(both[1][k], ref[k]) for k in ref)
+    assert isinstance(both, dict) and both["assign"].shape == (2, 6)
+    assert all(np.array_equal(both[k][1], ref[k]) and both[k].dtype == ref[k].dtype for k in ref)
 
 
 def readme_snippet() -> str:

@@ -371,15 +371,59 @@ def _state(scenario: Scenario, timeline: Timeline | None) -> tuple[Timeline, lis
 
 # ---------------------------------------------------------------------------------------------- methods
 class Method:
-    """Base of every baseline: ``decide`` plus the env adapters."""
+    """The interface of every decision method (baselines, the policy's ``PolicyMethod``, your own): a
+    ``name``, ``decide(scenario, timeline)`` and ``reset(seed)``, plus the env adapters ``act`` and
+    ``__call__``.
+
+    :func:`dualgraph.evaluation.evaluate` and :func:`~dualgraph.evaluation.run_episode` need only ``decide``:
+    any object with it works (duck typing); without ``reset`` nothing is re-seeded, without ``name`` the
+    record's label is the class name (or the key of the ``{label: method}`` dict given to ``evaluate``).
+    Subclassing :class:`Method` gives the defaults and ``act(env)``. A minimal method (every task on the
+    UAV with the fastest CPU, no links, local computing)::
+
+        from dualgraph.baselines import Method
+        from dualgraph.physics.decision import Decision
+        from dualgraph.physics.scenario import UavCol
+
+        class FastestCpu(Method):
+            name = "fastest_cpu"
+
+            def decide(self, scenario, timeline=None):
+                best = int(scenario.uav_array[:, UavCol.CPU_FREQ].argmax())
+                pending = range(scenario.n_tasks) if timeline is None else timeline.unstarted
+                assign = [best] * scenario.n_tasks if timeline is None else list(timeline.assign)
+                for m in pending:
+                    assign[m] = best
+                return Decision(tuple(assign), (), tuple(((i, 1.0),) for i in assign))
+
+    (``examples/custom_method.py`` runs such a method against HEFT and the shipped policy.)
+    """
 
     name = "method"
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        """The decision (assignment Y, topology A, split X) for ``scenario`` at the state of ``timeline``.
+
+        Args:
+            scenario: the instance (tasks, UAVs, candidate links: :class:`~dualgraph.physics.Scenario`).
+            timeline: ``None`` at t = 0 (nothing started); otherwise the env's live
+                :class:`~dualgraph.physics.timeline.Timeline` at the decision epoch ``timeline.now``: decide
+                the pending tasks ``timeline.unstarted`` from its state (UAV positions ``timeline.pos``,
+                sensing / compute availability ``timeline.omega_sen`` / ``omega_cmp``, known ``ready`` /
+                ``finish`` times). Read it, never change it (fork it with ``timeline.fork()`` to simulate).
+
+        Returns:
+            A :class:`~dualgraph.physics.decision.Decision` over all M tasks: ``assign[m]`` a UAV index,
+            ``topology`` a tuple of candidate pairs ``(i, j)``, ``split[m]`` a tuple of ``(uav, fraction)``
+            pairs summing to 1 within ``{assign[m]} ∪ neighbours(assign[m])``. Rows of started tasks must
+            copy ``timeline.assign[m]`` (their split rows are ignored but must validate under the new
+            topology; a local row ``((assign[m], 1.0),)`` always does).
+        """
         raise NotImplementedError
 
     def reset(self, seed: int | None = None) -> None:
-        """Called by the evaluation before each episode; re-seeds randomised methods."""
+        """Called by the evaluation before each episode with the scenario's seed; re-seeds randomised
+        methods (the default does nothing)."""
 
     def act(self, env: Any) -> dict:
         """The env action for the current epoch of ``env`` (a ``dualgraph/UAVTaskAllocation-v0`` env)."""

@@ -7,8 +7,25 @@ The only layer above the physical model that imports gymnasium.
 from __future__ import annotations
 
 from dualgraph.env.config import EnvConfig
-from dualgraph.env.environment import ENV_ID, UAVTaskAllocationEnv, register
+from dualgraph.env.environment import (
+    ENV_ID,
+    FINAL_INFO_KEYS,
+    RESET_INFO_KEYS,
+    STEP_INFO_KEYS,
+    STEP_INFO_OBJECTS,
+    UAVTaskAllocationEnv,
+    register,
+)
 
-__all__ = ["ENV_ID", "EnvConfig", "UAVTaskAllocationEnv", "register"]
+__all__ = [
+    "ENV_ID",
+    "FINAL_INFO_KEYS",
+    "RESET_INFO_KEYS",
+    "STEP_INFO_KEYS",
+    "STEP_INFO_OBJECTS",
+    "EnvConfig",
+    "UAVTaskAllocationEnv",
+    "register",
+]
 
 register()

@@ -33,6 +33,20 @@ from dualgraph.physics.scenario import Scenario, load_scenario
 from dualgraph.physics.timeline import Timeline
 
 ENV_ID = "dualgraph/UAVTaskAllocation-v0"
+RESET_INFO_KEYS = ("epoch", "time", "n_tasks", "n_uavs", "scenario_index")
+"""The keys of the ``info`` that ``reset`` returns (numpy scalars)."""
+_I, _F, _B = np.int64, np.float64, np.bool_
+STEP_INFO_KEYS: dict[str, type] = {
+    "epoch": _I, "time": _F, "next_time": _F, "reconfigurations": _I, "n_pending": _I,
+    "allocation_feasible": _B, "n_infeasible_allocations": _I, "lambda2": _F, "connected": _B,
+    "masked_assign": _I, "masked_topology": _I, "masked_split": _I, "n_tasks": _I,
+}  # fmt: skip
+"""The numeric keys of every ``step``'s ``info`` and their numpy scalar types: what an info reader can read
+at each step (TorchRL: ``default_info_dict_reader(list(STEP_INFO_KEYS), spec=...)`` with these dtypes)."""
+STEP_INFO_OBJECTS = ("allocation_feasible_by_uav", "masked", "decision")
+"""The non-numeric keys of every ``step``'s ``info``."""
+FINAL_INFO_KEYS = ("n_success", "weighted_success", "makespan", "outcome")
+"""The keys only the last step's ``info`` adds (``outcome`` is an object, the others numpy scalars)."""
 ScenarioLike = Scenario | Mapping | str | os.PathLike
 
 
@@ -64,8 +78,10 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     A `Dict` of float32 `Box`es (see :mod:`dualgraph.env.observation` for features and scaling constants):
     `task_features [M_max, 14]`, `uav_features [N_max, 13]`, `edge_features [N_max, N_max, 2]`,
     `task_adj [M_max, M_max]`, `candidate_adj [N_max, N_max]`, `topology_mask [P]`,
-    `started_uav [M_max, N_max]`, masks `task_mask`, `pending`, `ready`, `done` `[M_max]`,
-    `uav_mask [N_max]`, and `time [1]`.
+    `started_uav [M_max, N_max]`, masks `task_mask`, `pending`, `ready`, `finished` `[M_max]`,
+    `uav_mask [N_max]`, and `time [1]`. No key is one of the names RL libraries reserve for the step's
+    flags (`done`, `terminated`, `truncated`, `reward`, `action`, `next`; TorchRL puts observation keys
+    beside them): the finished-tasks mask is `finished`.
 
     ## Rewards
     Each step: `-omega3 * 1[lambda2(L(A_k)) <= 1e-9]` (eq. eqConnectivityPenalty on the masked topology; no
@@ -90,11 +106,21 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     `info["label_makespan"]` / `info["label_finish"]` (padded to `max_tasks`): the outcome of holding the
     step's decision to the end, the completion-time predictor's training labels).
 
-    `info` (every step): `epoch`, `time` (decision time), `next_time`, `reconfigurations` (decisions after
-    the first), `n_pending`, `allocation_feasible`, `allocation_feasible_by_uav`, `n_infeasible_allocations`,
-    `lambda2`, `connected`, `masked_assign` / `masked_topology` / `masked_split` (counts) and `masked`
-    (`assign`: (m, given, used), `topology`: (i, j), `split`: (m, j)), `decision` (rows of started tasks hold
-    their frozen values); at the end `outcome`, `n_success`, `weighted_success`, `makespan`.
+    ## Info
+    Numbers in `info` are numpy scalars (`np.int64`, `np.float64`, `np.bool_`), so readers that need a
+    `dtype` (TorchRL's `default_info_dict_reader`, vector envs) take them as they are.
+    - `reset` (:data:`RESET_INFO_KEYS`): `epoch` (0), `time` (0.0), `n_tasks`, `n_uavs`, `scenario_index`
+      (-1 unless drawn from `scenarios`).
+    - every `step` (:data:`STEP_INFO_KEYS`, numbers): `epoch`, `time` (decision time), `next_time`,
+      `reconfigurations` (decisions after the first), `n_pending`, `allocation_feasible`,
+      `n_infeasible_allocations`, `lambda2`, `connected`, `masked_assign` / `masked_topology` /
+      `masked_split` (counts), `n_tasks`; and objects (:data:`STEP_INFO_OBJECTS`):
+      `allocation_feasible_by_uav` (`((uav, bool), ...)`), `masked` (`assign`: (m, given, used),
+      `topology`: (i, j), `split`: (m, j)), `decision` (the executed :class:`Decision`;
+      rows of started tasks hold their frozen values).
+    - the last step adds (:data:`FINAL_INFO_KEYS`) `n_success`, `weighted_success`, `makespan` (numbers)
+      and `outcome` (the :class:`~dualgraph.physics.timeline.Outcome`).
+    - `predictor_labels=True` adds `label_makespan` (number) and `label_finish` (array) to every step.
 
     ## Version History
     * v0: initial version.
@@ -211,7 +237,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         self._static = obs_static(sc, self.max_tasks, self.max_uavs)
         self._step, self._n_infeasible, self._done, self.last_decision = 0, 0, False, None
         info = {"epoch": 0, "time": 0.0, "n_tasks": sc.n_tasks, "n_uavs": sc.n_uavs, "scenario_index": index}
-        return build_observation(self._static, self.timeline), info
+        return build_observation(self._static, self.timeline), numpy_info(info)
 
     def step(self, action: Mapping[str, Any]):
         """Decide the pending tasks and run the timeline to the next epoch (or the end).
@@ -323,7 +349,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
             reward += objective(out, self.omega1, self.omega2)
             info.update(outcome=out, n_success=out.n_success, weighted_success=out.weighted_success)
             info["makespan"] = out.makespan
-        return build_observation(self._static, tl), float(reward), done, False, info
+        return build_observation(self._static, tl), float(reward), bool(done), False, numpy_info(info)
 
     # ------------------------------------------------------------------ action <-> decision
     def action_to_decision(self, action: Mapping[str, Any]) -> tuple[Decision, dict[str, tuple]]:
@@ -361,6 +387,20 @@ def _as_scenario(s: ScenarioLike, field: str = "scenario") -> Scenario:
     except ValidationError as e:
         raise ValidationError(f"{field}: {e.field}" if e.field else field, e.reason) from None
     raise ValueError(f"{field}: expected a Scenario, its JSON dict or a JSON path, got {type(s).__name__}")
+
+
+def numpy_info(info: dict[str, Any]) -> dict[str, Any]:
+    """``info`` with its Python numbers as numpy scalars (``bool`` -> ``np.bool_``, ``int`` -> ``np.int64``,
+    ``float`` -> ``np.float64``), in place: readers such as TorchRL's info-dict reader need a ``dtype``.
+    Other values (arrays, the decision, the outcome, tuples) are kept."""
+    for k, v in info.items():
+        if isinstance(v, bool):
+            info[k] = np.bool_(v)
+        elif isinstance(v, int):
+            info[k] = np.int64(v)
+        elif isinstance(v, float):
+            info[k] = np.float64(v)
+    return info
 
 
 def _finite(v: float, name: str) -> float:

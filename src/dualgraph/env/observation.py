@@ -86,7 +86,7 @@ _UAV_SCALE = np.array(
     [POS_SCALE, POS_SCALE, VEL_SCALE, VEL_SCALE, SENSE_SCALE, PMAX_SCALE, BMAX_SCALE, FREQ_SCALE, 1.0]
     + [VEL_SCALE, ACC_SCALE]
 )
-_MASKS = ("task_mask", "pending", "ready", "done")
+_MASKS = ("task_mask", "pending", "ready", "finished")
 
 
 def observation_space(max_tasks: int, max_uavs: int) -> spaces.Dict:
@@ -110,7 +110,7 @@ def observation_space(max_tasks: int, max_uavs: int) -> spaces.Dict:
             "task_mask": box((mt,), 0.0, 1.0),
             "pending": box((mt,), 0.0, 1.0),
             "ready": box((mt,), 0.0, 1.0),
-            "done": box((mt,), 0.0, 1.0),
+            "finished": box((mt,), 0.0, 1.0),
             "uav_mask": box((nu,), 0.0, 1.0),
             "time": box((1,), 0.0, OBS_BOUND),
         }
@@ -257,7 +257,7 @@ def build_observation(st: ObsStatic, tl: Timeline) -> dict[str, np.ndarray]:
         "task_mask": a["task_mask"].copy(),
         "pending": pending,
         "ready": rdy_mask,
-        "done": done_mask,
+        "finished": done_mask,
         "uav_mask": a["uav_mask"].copy(),
         "time": np.array([min(now / TIME_SCALE, OBS_BOUND)], dtype=np.float32),
     }

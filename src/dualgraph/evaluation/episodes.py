@@ -77,7 +77,8 @@ def run_episode(
     """Run one episode of ``method`` on ``scenario`` and measure it.
 
     Args:
-        method: a :mod:`dualgraph.baselines` method (or anything with ``decide`` / ``reset``).
+        method: a :class:`~dualgraph.baselines.Method`, or any object with ``decide(scenario, timeline)``
+            (``reset(seed)`` and ``name`` are optional: see :class:`~dualgraph.baselines.Method`).
         scenario: the instance.
         seed: recorded, and passed to ``method.reset`` (re-seeds randomised methods per episode).
         name: the record's method label (default ``method.name``).
@@ -91,8 +92,10 @@ def run_episode(
     from dualgraph.physics.allocation import allocate
 
     w1, w2, w3 = omega
-    method.reset(seed)
-    label = name or method.name
+    label = name or method_name(method)
+    reset = getattr(method, "reset", None)
+    if reset is not None:
+        reset(seed)
     sc = scenario
     utils, plans, times = [], [], []
     if not through_env:
@@ -134,9 +137,19 @@ def run_episode(
         _, r, done, _, info = env.step(u.decision_to_action(dec))
         reward += r
     out = info["outcome"]
-    n_inf = info["n_infeasible_allocations"]
+    n_inf = int(info["n_infeasible_allocations"])
     rec = u.reconfigure
     return _record(label, seed, sc, complexity, rec, out, utils, plans, n_inf, reward, times, w1, w2)
+
+
+def method_name(method: Any) -> str:
+    """``method.name``, else the class name; ``TypeError`` if ``method`` has no callable ``decide``."""
+    if not callable(getattr(method, "decide", None)):
+        raise TypeError(
+            f"method: {type(method).__name__} has no decide(scenario, timeline) method (see "
+            "dualgraph.baselines.Method for the interface)"
+        )
+    return str(getattr(method, "name", None) or type(method).__name__)
 
 
 def _as_list(v: Any) -> list:
@@ -170,7 +183,7 @@ def evaluate(
         named = list(methods.items())
     else:
         objs = [make_method(m) if isinstance(m, str) else m for m in methods]
-        named = [(m.name, m) for m in objs]
+        named = [(method_name(m), m) for m in objs]
     seeds = list(seeds)
     out = []
     for n in _as_list(n_uavs):

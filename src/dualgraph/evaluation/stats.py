@@ -29,6 +29,29 @@ def mean_ci(values: Sequence[float], confidence: float = 0.95) -> tuple[float, f
     return mean, t * float(x.std(ddof=1)) / math.sqrt(len(x))
 
 
+def _rows(
+    records: Iterable[EpisodeRecord | Mapping[str, Any]], fields: Sequence[str], what: str
+) -> list[dict[str, Any]]:
+    """Records (what :func:`~dualgraph.evaluation.evaluate` returns) or tidy dicts (CSV rows) as dicts, each
+    checked to hold ``fields``; a missing one raises ``ValueError`` naming it and ``what`` asked for it."""
+    rows = []
+    for k, r in enumerate(records):
+        if dataclasses.is_dataclass(r) and not isinstance(r, type):
+            d = dataclasses.asdict(r)
+        elif isinstance(r, Mapping):
+            d = dict(r)
+        else:
+            raise TypeError(f"records[{k}]: expected an EpisodeRecord or a dict, got {type(r).__name__}")
+        missing = [f for f in fields if f not in d]
+        if missing:
+            raise ValueError(
+                f"records[{k}]: has no field {', '.join(map(repr, missing))} (asked for by {what}; fields: "
+                f"{', '.join(d)})"
+            )
+        rows.append(d)
+    return rows
+
+
 def aggregate(
     records: Iterable[EpisodeRecord | Mapping[str, Any]],
     by: Sequence[str] = GROUP_BY,
@@ -36,10 +59,16 @@ def aggregate(
     confidence: float = 0.95,
 ) -> list[dict[str, Any]]:
     """One row per group: the ``by`` keys, ``n``, and per metric ``<metric>_mean``, ``<metric>_ci`` (half
-    width), ``<metric>_lo``, ``<metric>_hi``. Groups in first-seen order."""
+    width), ``<metric>_lo``, ``<metric>_hi``. Groups in first-seen order.
+
+    ``records``: what :func:`~dualgraph.evaluation.evaluate` returns (:class:`EpisodeRecord` s) or dicts
+    with the same fields (e.g. CSV rows); a ``by`` key or metric that a record lacks raises ``ValueError``
+    naming it.
+    """
+    if isinstance(by, str) or isinstance(metrics, str):
+        raise TypeError("by / metrics: expected a sequence of field names, e.g. by=('method',), got a str")
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
-    for r in records:
-        d = dataclasses.asdict(r) if dataclasses.is_dataclass(r) else r
+    for d in _rows(records, [*by, *metrics], "aggregate(by=..., metrics=...)"):
         groups.setdefault(tuple(d[k] for k in by), []).append(d)
     rows = []
     for key, rs in groups.items():
@@ -59,15 +88,39 @@ def ci(values: Iterable[float]) -> tuple[float, float]:
 
 
 def paired(
-    rows: list[Mapping[str, Any]], a: str, b: str, metric: str, relative: bool = False
+    records: Iterable[EpisodeRecord | Mapping[str, Any]],
+    a: str,
+    b: str,
+    metric: str,
+    relative: bool = False,
+    allow_missing: bool = False,
 ) -> tuple[float, float, int]:
-    """Paired difference of methods ``a`` and ``b`` on ``metric`` over tidy episode rows (dicts with
-    ``method``, ``seed``, ``n_uavs``, ``n_tasks``, ``complexity``): mean and CI of ``a - b`` (``(a - b) / b``
+    """Paired difference of methods ``a`` and ``b`` on ``metric``: mean and CI of ``a - b`` (``(a - b) / b``
     if ``relative``) over the scenarios both ran, each side averaged over its training seeds first.
+
+    Args:
+        records: what :func:`~dualgraph.evaluation.evaluate` returns (:class:`EpisodeRecord` s), or tidy dicts
+            with ``method``, ``seed``, ``n_uavs``, ``n_tasks``, ``complexity`` and ``metric`` (CSV rows).
+        a, b: method labels (the ``method`` field).
+        metric: a numeric field, e.g. ``"makespan"`` (:data:`~dualgraph.evaluation.METRICS`).
+        allow_missing: a method absent from ``records`` gives ``(nan, nan, 0)`` instead of raising (for
+            callers that pair per cell, where a method may not have run).
 
     Returns:
         ``(mean, half width, number of paired scenarios)``.
+
+    Raises:
+        ValueError: ``a`` or ``b`` is not a method of the records (the message lists those present), or a
+            record lacks ``metric`` / a scenario field.
     """
+    rows = _rows(records, ["method", "seed", "n_uavs", "n_tasks", "complexity", metric], "paired(metric=...)")
+    present = sorted({str(r["method"]) for r in rows})
+    unknown = [m for m in (a, b) if m not in present]
+    if unknown and not allow_missing:
+        raise ValueError(
+            f"paired: method {', '.join(map(repr, unknown))} not in the records (methods: "
+            f"{', '.join(present) or 'none, the records are empty'})"
+        )
     per: dict[str, dict[tuple, list[float]]] = {a: defaultdict(list), b: defaultdict(list)}
     for r in rows:
         if r["method"] in per:

@@ -240,10 +240,15 @@ def beyond(results: Path) -> list[str]:
             "| method | gap at M = 6 (%) | gap, all cells (%) | scenarios (M = 6, all) |",
             "|---|---|---|---|",
         ]
-        gaps = {k: paired(m6, k, "Oracle", "makespan", relative=True) for k in {r["method"] for r in m6}}
+        gaps = {
+            k: paired(m6, k, "Oracle", "makespan", relative=True, allow_missing=True)
+            for k in {r["method"] for r in m6}
+        }
         for method, (gap, half, n) in sorted(gaps.items(), key=lambda kv: kv[1][0]):
             if method != "Oracle":
-                g_all, h_all, n_all = paired(comp, method, "Oracle", "makespan", relative=True)
+                g_all, h_all, n_all = paired(
+                    comp, method, "Oracle", "makespan", relative=True, allow_missing=True
+                )
                 cols = (method, fmt(100 * gap, 100 * half), fmt(100 * g_all, 100 * h_all), f"{n}, {n_all}")
                 lines.append("| " + " | ".join(cols) + " |")
         lines.append("")

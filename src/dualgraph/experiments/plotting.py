@@ -166,7 +166,7 @@ def split_by_gap(
     names_sorted = [n for n in METHOD_ORDER if n in names] + sorted(n for n in names if n not in METHOD_ORDER)
     kept, out = [], []
     for name in names_sorted:
-        gap, _, n = paired(list(episodes), name, ref, "makespan", relative=True)
+        gap, _, n = paired(list(episodes), name, ref, "makespan", relative=True, allow_missing=True)
         (kept if n and gap <= within else out).append(name)
     return kept, out
 
@@ -181,7 +181,7 @@ def paired_rows(
         for name in methods:
             row: dict[str, Any] = {"method": name, "n_uavs": n_uavs, "n_tasks": n_tasks, "complexity": c}
             for metric in metrics:
-                m, h, n = paired(cell, name, ref, metric)
+                m, h, n = paired(cell, name, ref, metric, allow_missing=True)
                 if not n:
                     break
                 row |= {f"d_{metric}_mean": m, f"d_{metric}_lo": m - h, f"d_{metric}_hi": m + h}

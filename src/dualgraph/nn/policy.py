@@ -196,6 +196,18 @@ class Actions:
             for b in range(len(a))
         ]
 
+    def to_env_batched(self) -> dict[str, np.ndarray]:
+        """The batch as one batched env action (``assign [B, M]`` int64, ``topology [B, P]`` int8,
+        ``split [B, M, N]`` float32): what a gymnasium vector env's ``step`` takes."""
+        n = self.adj.shape[-1]
+        iu, ju = np.triu_indices(n, 1)
+        adj = self.adj.cpu().numpy()
+        return {
+            "assign": self.assign.cpu().numpy().astype(np.int64),
+            "topology": adj[:, iu, ju].astype(np.int8),
+            "split": self.split.detach().cpu().numpy().astype(np.float32),
+        }
+
     @staticmethod
     def from_env(actions: dict[str, np.ndarray] | list[dict[str, np.ndarray]], device="cpu") -> Actions:
         """Inverse of :meth:`to_env` for a batched dict (``assign [B, M]``, ``topology [B, P]``) or a list."""
@@ -328,7 +340,7 @@ class DualGraphPolicy(nn.Module):
         return self.predictor(enc, g, act.assign, act.adj, act.split)
 
     # ------------------------------------------------------------------ public API
-    def forward(self, obs: dict[str, Any], **kw: Any) -> dict[str, np.ndarray] | list[dict[str, np.ndarray]]:
+    def forward(self, obs: dict[str, Any], **kw: Any) -> dict[str, np.ndarray]:
         """``policy(obs)`` is :meth:`act_env`: the env action for an env observation (greedy, K = 1, one
         torch thread by default). For log-probs, values and candidates use :meth:`act`; for training,
         :meth:`evaluate_actions`."""
@@ -341,11 +353,16 @@ class DualGraphPolicy(nn.Module):
         k: int = 1,
         generator: torch.Generator | None = None,
         threads: int | None = INFERENCE_THREADS,
-    ) -> dict[str, np.ndarray] | list[dict[str, np.ndarray]]:
-        """The action ``env.step`` takes, from the observation the env returned::
+    ) -> dict[str, np.ndarray]:
+        """The action ``env.step`` takes, from the observation the env returned, for one env or a vector
+        env (``gymnasium.make_vec``, sync or async: its batched observation gives a batched action)::
 
             obs, _ = env.reset(seed=0)
             obs, reward, terminated, truncated, info = env.step(policy.act_env(obs))
+
+            envs = gymnasium.make_vec("dualgraph/UAVTaskAllocation-v0", num_envs=4)
+            obs, _ = envs.reset(seed=0)
+            obs, rewards, terminated, truncated, infos = envs.step(policy.act_env(obs))
 
         Defaults as the evaluation harness: the greedy decision (argmax Y, links with p > 1/2, the Dirichlet
         mean X), K = 1, so it is deterministic. ``mode`` / ``k`` / ``generator`` are those of :meth:`act`
@@ -354,13 +371,14 @@ class DualGraphPolicy(nn.Module):
 
         Returns:
             one action dict (``assign [M]`` int64, ``topology [P]`` int8 bits over ``np.triu_indices(N, 1)``,
-            ``split [M, N]`` float32) for a single observation; a list of them for a batched one.
+            ``split [M, N]`` float32) for a single observation; for a batched one (``task_features``
+            ``[B, M, F]``, a vector env's) the same keys with a leading batch axis (``assign [B, M]``, ...),
+            as :meth:`Actions.to_env_batched` (``Actions.to_env()`` gives one dict per element).
         """
         single = not isinstance(obs, GraphBatch) and np.asarray(obs["task_features"]).ndim == 2
         with torch_threads(threads):
             actions, _ = self.act(obs, mode=mode, k=k, generator=generator)
-        out = actions.to_env()
-        return out[0] if single else out
+        return actions.to_env()[0] if single else actions.to_env_batched()
 
     @torch.no_grad()
     def act(
