@@ -21,6 +21,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
+import gymnasium.utils
 import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import FlattenObservation
@@ -28,7 +29,7 @@ from gymnasium.wrappers import FlattenObservation
 FLAT_MODES = ("box", "multidiscrete")
 
 
-class FlatAction(gymnasium.ActionWrapper):
+class FlatAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
     """The env's ``Dict`` action as one flat action (``mode="box"`` or ``"multidiscrete"``).
 
     **Box** (``mode="box"``, default): ``Box(-1, 1, (M N + P + M N,), float32)``, the concatenation
@@ -57,7 +58,8 @@ class FlatAction(gymnasium.ActionWrapper):
     """
 
     def __init__(self, env: gymnasium.Env, mode: str = "box", split_levels: int = 4):
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(self, mode=mode, split_levels=split_levels)
+        gymnasium.ActionWrapper.__init__(self, env)
         if mode not in FLAT_MODES:
             raise ValueError(f"mode: must be one of {FLAT_MODES}, got {mode!r}")
         bad = isinstance(split_levels, bool) or not isinstance(split_levels, (int, np.integer))
