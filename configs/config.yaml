@@ -1,5 +1,8 @@
-# Main config of scripts/train.py. Groups: env, model, algo, train, recipe; experiment/* hold only changes.
-# baseline/* (one per dualgraph.baselines name, not in the defaults) is added with +baseline=NAME.
+# Main config of scripts/train.py (and of scripts/benchmark.py, whose experiment=NAME picks one of
+# experiment/*). train.py's groups: env, model, algo, train, recipe, and baseline/* (one per
+# dualgraph.baselines name, not in the defaults): +baseline=NAME adds that baseline to the final evaluation.
+# A group of the other script is an error naming it (dualgraph.experiments.config_groups); --help lists
+# only the script's own groups.
 # recipe=default (the improved recipe) changes some model / algo / train settings of the groups; recipe=paper
 # keeps the groups' settings, which are the paper's recipe.
 defaults:
@@ -36,6 +39,24 @@ eval:
 hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  help:  # the script's own config groups (dualgraph.experiments.config_groups), not every directory here
+    template: |-
+      ${hydra.help.header}
+
+      == Configuration groups of ${hydra.job.name}.py ==
+      Compose your configuration from those groups (group=option)
+
+      ${dualgraph_groups:${hydra.job.name}}
+
+      == Config ==
+      Override anything in the config (foo.bar=value)
+
+      $CONFIG
+
+      ${hydra.help.footer}
+  sweep:  # -m sweeps land under outputs/ too: `tensorboard --logdir outputs` sees every run
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
   job:
     chdir: false
 save_name: default  # file name (without .pt) under save_to

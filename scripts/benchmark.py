@@ -23,6 +23,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate, to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
+from dualgraph.experiments.config_groups import foreign_groups, register_help_resolver
+
 
 def quiet_schema_warning() -> None:
     """configs/hydra/launcher/*.yaml override the launcher plugins' configs of the same name on purpose; Hydra
@@ -38,6 +40,7 @@ def plain(node) -> dict:
 
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+register_help_resolver(CONFIGS)  # --help lists benchmark.py's own config groups
 
 
 def recipe_changes(name: str, budget: str) -> DictConfig:
@@ -196,6 +199,9 @@ def main(cfg: DictConfig) -> None:
     from dualgraph.experiments.merging import merge_experiment
 
     quiet_schema_warning()
+    notes = foreign_groups("benchmark", HydraConfig.get().runtime.choices)
+    if notes:  # e.g. +baseline=NAME is train.py's
+        raise SystemExit("error: " + "\nerror: ".join(notes))
     if "bench" not in cfg or OmegaConf.is_missing(cfg.bench, "name"):
         names = sorted(p.stem for p in (Path(__file__).parents[1] / "configs" / "experiment").glob("*.yaml"))
         raise SystemExit(f"choose an experiment: experiment=<{'|'.join(n for n in names if n != 'base')}>")

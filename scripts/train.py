@@ -11,8 +11,12 @@ start, the stage-3 model selection, and the evaluation table at the end. The fin
 ``env.n_tasks`` / ``env.complexity`` override, and the script says so when they differ. Resuming a run whose
 stages are all done trains nothing and says so (the checkpoint's weights are then evaluated).
 
-Scalars go to TensorBoard in the Hydra run directory; checkpoints are ``checkpoint.pt`` (latest) and
-``final.pt`` there, and ``save_to=DIR`` also writes ``DIR/<name>.pt`` with its config and evaluation table.
+Scalars go to TensorBoard in the Hydra run directory (``outputs/<date>/<time>``; a ``-m`` sweep's jobs under
+``outputs/multirun/<date>/<time>/<job>``, so ``tensorboard --logdir outputs`` sees every run): per stage
+``<stage>/charts/*`` and ``<stage>/losses/*`` with CleanRL's names (steps: :mod:`dualgraph.rl.stages`), the
+config as text and, with the final evaluation's ``eval/<method>/<metric>`` means, in the HParams view
+(``add_hparams``). Checkpoints are ``checkpoint.pt`` (latest) and ``final.pt`` there, and ``save_to=DIR``
+also writes ``DIR/<name>.pt`` with its config and evaluation table.
 """
 
 from __future__ import annotations
@@ -30,7 +34,11 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from dualgraph.experiments.config_groups import foreign_groups, register_help_resolver
+
 log = logging.getLogger("train")
+CONFIGS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "configs")
+register_help_resolver(CONFIGS)  # --help lists train.py's own config groups
 
 
 def hparam_table(cfg: dict) -> str:
@@ -46,6 +54,29 @@ def hparam_table(cfg: dict) -> str:
 
     walk("", cfg)
     return "|param|value|\n|-|-|\n" + "\n".join(f"|{k}|{v}|" for k, v in flat)
+
+
+def hparams(cfg: dict) -> dict[str, int | float | str | bool]:
+    """The config flattened to ``{"a.b": value}`` with the types TensorBoard's HParams view takes (lists and
+    None as text), for ``SummaryWriter.add_hparams``."""
+    flat: dict[str, int | float | str | bool] = {}
+
+    def walk(prefix: str, x) -> None:
+        if isinstance(x, dict):
+            for k, v in x.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+        else:
+            flat[prefix] = x if isinstance(x, (bool, int, float, str)) else str(x)
+
+    walk("", cfg)
+    return flat
+
+
+def eval_metrics(rows: list[dict]) -> dict[str, float]:
+    """The final evaluation as HParams metrics: ``eval/<method>/<metric>`` (means over the grid's test
+    episodes) for makespan, completed tasks, objective, episode reward and decision time (s)."""
+    keys = ("makespan", "n_success", "objective", "reward", "decision_time")
+    return {f"eval/{r['method']}/{k}": float(r[f"{k}_mean"]) for r in rows for k in keys}
 
 
 def _span(v) -> tuple[float, float]:
@@ -98,8 +129,9 @@ def stages_left(trainer) -> list[str]:
     return [s for s in todo if s != "imitate" or tc.imitation_episodes > 0]
 
 
-def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> str:
-    """Policy vs the configured baselines on the test seeds; writes CSV and returns the printed table."""
+def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> tuple[str, list[dict]]:
+    """Policy vs the configured baselines on the test seeds; writes CSV and returns the printed table and the
+    per-method rows of :func:`~dualgraph.evaluation.aggregate`."""
     from dualgraph.baselines import make_method
     from dualgraph.evaluation import aggregate, eval_seeds, evaluate, write_csv
     from dualgraph.nn.method import PolicyMethod
@@ -107,6 +139,9 @@ def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> str:
     methods = {"policy": PolicyMethod(policy, mode=cfg.eval.mode, k=cfg.eval.k, seed=cfg.seed)}
     for name in cfg.eval.baselines:
         methods[name] = make_method(name)
+    if cfg.get("baseline") is not None:  # +baseline=NAME: configs/baseline/NAME.yaml (keys reach the class)
+        extra = instantiate(cfg.baseline)
+        methods[extra.name] = extra
     recs = evaluate(
         methods,
         seeds=eval_seeds(cfg.eval.n_seeds),
@@ -123,7 +158,7 @@ def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> str:
             f"{r['method']:<10}{r['makespan_mean']:>13.2f} ± {r['makespan_ci']:<6.2f}"
             f"{r['n_success_mean']:>11.2f} ± {r['n_success_ci']:<6.2f}{1e3 * r['decision_time_mean']:>16.2f}"
         )
-    return "\n".join(lines)
+    return "\n".join(lines), rows
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="config")
@@ -132,6 +167,10 @@ def main(cfg: DictConfig) -> None:
 
     from dualgraph.rl.stages import Trainer
 
+    notes = foreign_groups("train", HydraConfig.get().runtime.choices)
+    if notes:  # e.g. experiment=completion belongs to benchmark.py: refuse instead of switching the recipe
+        print("error: " + "\nerror: ".join(notes), file=sys.stderr)
+        sys.exit(2)
     torch.set_num_threads(cfg.torch_threads)
     out_dir = HydraConfig.get().runtime.output_dir
     log.info("run directory %s (TensorBoard logs, checkpoints, evaluation, train.log)", out_dir)
@@ -184,8 +223,11 @@ def main(cfg: DictConfig) -> None:
     train_s = time.perf_counter() - t0
     log.info(selection_text(trainer))
     final = trainer.save("final", os.path.join(out_dir, "final.pt"))
-    table = evaluate_policy(policy, cfg, out_dir)
+    table, rows = evaluate_policy(policy, cfg, out_dir)
     writer.add_text("evaluation", table.replace("\n", "  \n"))
+    # HParams view: the whole config against the final evaluation (one row per run, so sweeps compare);
+    # run_name="." keeps it in this run's directory
+    writer.add_hparams(hparams(plain), eval_metrics(rows), run_name=".", global_step=trainer.step)
     writer.close()
     summary = f"training wall time {train_s:.0f} s (all stages)\n{table}"
     log.info("%s\n%s", grid_text(cfg), summary)

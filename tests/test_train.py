@@ -128,11 +128,14 @@ def test_quick_run_writes_tags_and_checkpoint(tmp_path):
     tags = set(ev.Tags()["scalars"])
     for stage in ("assign_rl", "joint_rl"):
         for t in (
-            "charts/episodic_reward",
+            "charts/episodic_return",
+            "charts/episodic_length",
             "charts/episodic_makespan",
             "charts/episodic_n_success",
-            "charts/decisions_per_s",
+            "charts/SPS",
+            "charts/learning_rate",
             "losses/policy_loss",
+            "losses/old_approx_kl",
             "losses/value_loss",
             "losses/entropy",
             "losses/approx_kl",
@@ -141,5 +144,6 @@ def test_quick_run_writes_tags_and_checkpoint(tmp_path):
         ):
             assert f"{stage}/{t}" in tags, (stage, t, sorted(tags))
     assert "joint_rl/losses/pred" in tags and "pretrain/losses/pred" in tags
+    assert {"eval/policy/makespan", "eval/greedy/n_success"} <= tags  # add_hparams' metrics, in this run
     assert (tmp_path / "ckpt" / "default.pt").exists() and (tmp_path / "ckpt" / "default.yaml").exists()
     DualGraphPolicy.from_checkpoint(str(tmp_path / "ckpt" / "default.pt"))

@@ -72,7 +72,8 @@ def read_scalar_log(path: str | os.PathLike) -> dict[tuple[str, int], float]:
 def curve_rows(log: Mapping[tuple[str, int], float]) -> list[dict[str, Any]]:
     """Training curve, one row per (stage, step) with :data:`CURVE_COLUMNS` (NaN where not logged).
 
-    Tags ``<stage>/charts/episodic_<m>`` give ``m``, ``<stage>/charts/success_rate`` and
+    Tags ``<stage>/charts/episodic_<m>`` give ``m`` (``episodic_return``: ``reward``; the older
+    ``episodic_reward`` too), ``<stage>/charts/success_rate`` and
     ``<stage>/losses/<l>`` give ``l``; ``step`` counts environment decisions (stage 1: pretraining epochs).
     """
     rows: dict[tuple[str, int], dict[str, Any]] = {}
@@ -80,6 +81,7 @@ def curve_rows(log: Mapping[tuple[str, int], float]) -> list[dict[str, Any]]:
         stage, _, rest = tag.partition("/")
         group, _, name = rest.partition("/")
         col = name.removeprefix("episodic_") if group == "charts" else name
+        col = "reward" if col == "return" else col  # charts/episodic_return (CleanRL's name) is the reward
         if col not in CURVE_COLUMNS:
             continue
         row = rows.setdefault((stage, step), {c: math.nan for c in CURVE_COLUMNS} | {"stage": stage})

@@ -21,7 +21,10 @@ exhaustive labels, so model selection and the reported regret are measured again
 
 from __future__ import annotations
 
+import multiprocessing
+import queue
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -96,9 +99,11 @@ class Labelled:
         return obs_to_batch(obs, device), torch.as_tensor(np.stack(self.q), device=device)
 
 
-def _collect(args: tuple) -> Labelled:
-    """Worker: play ``seeds`` (one episode each) with the oracle (``state is None``) or the policy."""
-    env_kwargs, seeds, state, torch_seed, labels = args
+def _collect(args: tuple, tick: Callable[[int], Any] | None = None) -> Labelled:
+    """Worker: play ``seeds`` (one episode each) with the oracle (``state is None``) or the policy; after
+    each episode ``tick(1)`` (in process) or a ``1`` on the queue ``args[5]`` (a worker's progress)."""
+    env_kwargs, seeds, state, torch_seed, labels = args[:5]
+    queue = args[5] if len(args) > 5 else None
     torch.set_num_threads(1)
     from dualgraph.baselines.oracle import STRONG_RULE as rule
     from dualgraph.env import UAVTaskAllocationEnv
@@ -127,6 +132,10 @@ def _collect(args: tuple) -> Labelled:
                 action = pol.act(obs, mode="sample", k=1, generator=gen)[0].to_env()[0]
             obs, _, term, trunc, _ = env.step(action)
             done = term or trunc
+        if tick is not None:
+            tick(1)
+        if queue is not None:
+            queue.put(1)
     return out
 
 
@@ -137,9 +146,11 @@ def collect(
     jobs: int,
     torch_seed: int,
     labels: tuple[str, int, int] = ("exhaustive", 0, 0),
+    progress: Callable[[int], Any] | None = None,
 ) -> Labelled:
     """Oracle-labelled states of one episode per seed, played by the oracle or by ``policy``; ``labels`` as
-    in :func:`label_state`."""
+    in :func:`label_state`. ``progress(n)`` is called as episodes finish (``n`` of them; from the workers
+    through a queue when ``jobs > 1``); the labels do not depend on it."""
     kw = {k: v for k, v in env_kwargs.items() if k != "predictor_labels"}
     state = None
     if policy is not None:
@@ -147,10 +158,27 @@ def collect(
     chunks = [seeds[i::jobs] for i in range(jobs) if seeds[i::jobs]]
     args = [(kw, c, state, torch_seed + i, labels) for i, c in enumerate(chunks)]
     if jobs <= 1:
-        parts = [_collect(a) for a in args]
-    else:
+        parts = [_collect(a, progress) for a in args]
+    elif progress is None:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
             parts = list(ex.map(_collect, args))
+    else:
+        with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=jobs) as ex:
+            q = manager.Queue()
+            futures = [ex.submit(_collect, (*a, q)) for a in args]
+            while True:
+                finished = all(f.done() for f in futures)
+                n = 0
+                try:
+                    while True:
+                        n += q.get(timeout=0.0 if n or finished else 0.5)
+                except queue.Empty:
+                    pass
+                if n:
+                    progress(n)
+                if finished:
+                    break
+            parts = [f.result() for f in futures]
     out = Labelled([], [])
     for p in parts:
         out = out + p
@@ -194,8 +222,10 @@ def fit(
     epochs: int | None = None,
     log=None,
     step0: int = 0,
+    progress: Callable[[int], Any] | None = None,
 ) -> dict[str, float]:
-    """Fit encoder + Y / A heads on ``data``; keep the epoch with the lowest regret on ``val``."""
+    """Fit encoder + Y / A heads on ``data``; keep the epoch with the lowest regret on ``val``. Logs
+    ``imitation/*`` at step ``step0 + epoch``; ``progress(1)`` after each epoch."""
     device = next(policy.parameters()).device
     g, q = data.tensors(device)
     gv, qv = val.tensors(device)
@@ -221,6 +251,8 @@ def fit(
             log("imitation/losses/cross_entropy", tot / n, step0 + epoch)
             log("imitation/charts/val_best_share", acc, step0 + epoch)
             log("imitation/charts/val_regret", reg, step0 + epoch)
+        if progress is not None:
+            progress(1)
         if reg < best[0]:
             stats = {"val_best_share": acc, "val_regret": reg, "epoch": epoch, "train_ce": tot / n}
             best = (reg, {k: v.clone() for k, v in policy.state_dict().items()}, stats)
@@ -237,22 +269,51 @@ def imitate(
     seed_limit: int,
     log=None,
     progress=None,
+    bar=None,
 ) -> list[dict]:
-    """The whole stage: expert round, ``cfg.rounds`` DAgger rounds; returns one stats dict per round."""
+    """The whole stage: expert round, ``cfg.rounds`` DAgger rounds; returns one stats dict per round.
+
+    ``progress(stats)`` is called after each round; ``bar(total, desc, unit)`` (e.g.
+    :func:`dualgraph.rl.progress.progress_bar`) makes a bar for each labelling (episodes) and fitting
+    (epochs) phase. Scalars go to ``log`` at step ``round * epochs + epoch`` (fitting epochs so far)."""
     n_seeds = cfg.val_episodes + cfg.episodes * (1 + cfg.rounds)
     seeds = rng.choice(seed_limit, size=n_seeds, replace=False).tolist()
     t0 = time.perf_counter()
-    val = collect(env_kwargs, seeds[: cfg.val_episodes], None, cfg.jobs, int(rng.integers(2**31)))
+
+    def phase(total: int, desc: str, unit: str):
+        return bar(total, desc, unit) if bar is not None else None
+
+    b = phase(cfg.val_episodes, "labelling held-out states", "episode")
+    val = collect(
+        env_kwargs, seeds[: cfg.val_episodes], None, cfg.jobs, int(rng.integers(2**31)), progress=_tick(b)
+    )
+    _close(b)
     data = Labelled([], [])
     history = []
     for r in range(1 + cfg.rounds):
         lo = cfg.val_episodes + r * cfg.episodes
         played_by = None if r == 0 else policy
         labels = (cfg.labels, cfg.exhaustive_upto, cfg.refine)
-        data = data + collect(env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo, labels)
-        stats = fit(policy, data, val, cfg, gen, log=log, step0=r * cfg.epochs)
+        who = "oracle" if r == 0 else "policy"
+        b = phase(cfg.episodes, f"round {r + 1}/{1 + cfg.rounds}: labelling {who}-played states", "episode")
+        data = data + collect(
+            env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo, labels, progress=_tick(b)
+        )
+        _close(b)
+        b = phase(cfg.epochs, f"round {r + 1}/{1 + cfg.rounds}: fitting {len(data)} states", "epoch")
+        stats = fit(policy, data, val, cfg, gen, log=log, step0=r * cfg.epochs, progress=_tick(b))
+        _close(b)
         stats.update(round=r, states=len(data), val_states=len(val), wall_s=time.perf_counter() - t0)
         history.append(stats)
         if progress is not None:
             progress(stats)
     return history
+
+
+def _tick(bar) -> Callable[[int], Any] | None:
+    return None if bar is None else bar.update
+
+
+def _close(bar) -> None:
+    if bar is not None:
+        bar.close()

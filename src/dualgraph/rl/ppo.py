@@ -219,7 +219,8 @@ class PPO:
                 new_v = pol.value(enc)
                 log_ratio = new_lp - ro.log_prob[idx]
                 ratio = log_ratio.exp()
-                with torch.no_grad():  # "approx_kl" estimator k3 (Schulman), clip fraction
+                with torch.no_grad():  # KL estimators k1 ("old_approx_kl") and k3 (Schulman), clip fraction
+                    old_approx_kl = (-log_ratio).mean()
                     approx_kl = ((ratio - 1) - log_ratio).mean()
                     clipfracs.append(((ratio - 1.0).abs() > cfg.clip_coef).float().mean().item())
                 adv = ro.advantages[idx]
@@ -256,6 +257,7 @@ class PPO:
                     "policy_loss": pg_loss.item(),
                     "value_loss": v_loss.item(),
                     "entropy": ent_loss.item(),
+                    "old_approx_kl": old_approx_kl.item(),
                     "approx_kl": approx_kl.item(),
                     "pred": pred.item(),
                 }
@@ -278,10 +280,22 @@ class PPO:
         bar=None,
         pred_coef: float | None = None,
     ) -> list[dict]:
-        """``updates`` rounds of collect + update; logs ``charts/*`` and ``losses/*`` through ``log``.
+        """``updates`` rounds of collect + update; logs through ``log(tag, value, step)`` with CleanRL's
+        names at ``step`` = the global step, the env decisions (samples) collected so far (from ``step0``):
+
+        - ``charts/episodic_return`` / ``charts/episodic_length`` (decisions per episode), means over the
+          episodes that ended in the rollout; ``charts/learning_rate``; ``charts/SPS`` (global steps per
+          second of wall time since this call began, collection and updates);
+        - ``losses/policy_loss``, ``value_loss``, ``entropy``, ``old_approx_kl``, ``approx_kl``,
+          ``clipfrac``, ``explained_variance`` (CleanRL's), and ours: ``pred`` (the predictor loss),
+          ``early_stop``, ``nan_steps``;
+        - ``charts/episodic_makespan``, ``episodic_n_success``, ``episodic_reconfigurations``,
+          ``success_rate`` (completed / all tasks of those episodes).
+
         ``pred_coef`` goes to :meth:`update`."""
         history = []
         step = step0
+        t_start = time.perf_counter()
         for u in range(updates):
             ro = self.collect()
             stats = self.update(ro, progress=u / max(updates, 1), pred_coef=pred_coef)
@@ -290,9 +304,15 @@ class PPO:
                 for k, v in stats.items():
                     if math.isfinite(v):
                         log(f"losses/{k}", v, step)
-                log("charts/decisions_per_s", ro.decisions_per_s, step)
+                log("charts/learning_rate", float(self.optimizer.param_groups[0]["lr"]), step)
+                sps = (step - step0) / max(time.perf_counter() - t_start, 1e-9)
+                log("charts/SPS", float(sps), step)
                 if ro.episodes:
-                    for key in ("reward", "makespan", "n_success", "reconfigurations"):
+                    ret = float(np.mean([e["reward"] for e in ro.episodes]))
+                    log("charts/episodic_return", ret, step)
+                    length = float(np.mean([e["reconfigurations"] + 1 for e in ro.episodes]))
+                    log("charts/episodic_length", length, step)
+                    for key in ("makespan", "n_success", "reconfigurations"):
                         log(f"charts/episodic_{key}", float(np.mean([e[key] for e in ro.episodes])), step)
                     log(
                         "charts/success_rate",

@@ -9,6 +9,13 @@ The paper's three stages (Sec. IV-A-1), preceded by an optional imitation stage 
 2. ``assign_rl``: PPO on the assignment Y only (A = all candidate links, X = ``assign_split``, the paper's
    mean split by default).
 3. ``joint_rl``: PPO on Y, A, X, value and predictor (``c_p L_pred`` in the loss).
+
+TensorBoard (``log(tag, value, step)``): tags are ``<stage>/charts/*`` and ``<stage>/losses/*``, with one
+step (x-axis) per stage: ``imitation/*`` at the fitting epoch counted over the rounds (``round * epochs +
+epoch``), ``pretrain/*`` at the fitting epoch, ``assign_rl/*`` and ``joint_rl/*`` at the global step of
+CleanRL, the env decisions collected by PPO since stage 2 began (continued from stage 2 into stage 3 and
+over a resume); the RL names are CleanRL's (:meth:`dualgraph.rl.ppo.PPO.train`). Each long step shows a
+progress bar (:mod:`dualgraph.rl.progress`; off with ``progress=False``, in CI and without a terminal).
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from dualgraph.nn.predictor import prediction_loss
 from dualgraph.physics.objective import DEFAULT_WEIGHTS
 from dualgraph.rl.checkpoint import load_checkpoint, restore, save_checkpoint
 from dualgraph.rl.ppo import PPO, PPOConfig
+from dualgraph.rl.progress import progress_bar
 
 STAGES = ("imitate", "pretrain", "assign_rl", "joint_rl")
 
@@ -161,10 +169,8 @@ class Trainer:
         )
         return path
 
-    def _bar(self, total: int, desc: str):
-        from tqdm.auto import tqdm
-
-        return tqdm(total=total, desc=desc, disable=not self.progress, leave=True)
+    def _bar(self, total: int, desc: str, leave: bool = True, unit: str = "it"):
+        return progress_bar(total, desc, self.progress, leave=leave, unit=unit)
 
     def _set_modes(self, topology: str, split: str) -> None:
         self.policy.config.topology, self.policy.config.split = topology, split
@@ -186,14 +192,19 @@ class Trainer:
             jobs=tc.imitation_jobs,
             labels=tc.imitation_labels,
         )
-        bar = self._bar(1 + cfg.rounds, "stage 0: imitation of the strong oracle")
+        bar = self._bar(1 + cfg.rounds, "stage 0: imitation of the strong oracle", unit="round")
 
         def progress(stats: dict) -> None:
             bar.update(1)
             bar.set_postfix(states=stats["states"], val_regret=f"{stats['val_regret']:.4f}")
 
+        def phase_bar(total: int, desc: str, unit: str):  # labelling (episodes) / fitting (epochs)
+            return self._bar(total, f"stage 0: {desc}", leave=False, unit=unit)
+
         self._set_modes(tc.final_topology, tc.final_split)  # DAgger rounds play the final heads
-        hist = imitate(self.policy, tc.env, cfg, self.np_rng, self.gen, TRAIN_SEED_LIMIT, self.log, progress)
+        hist = imitate(
+            self.policy, tc.env, cfg, self.np_rng, self.gen, TRAIN_SEED_LIMIT, self.log, progress, phase_bar
+        )
         bar.close()
         return hist
 
@@ -202,7 +213,12 @@ class Trainer:
         eqPredictionLoss). Returns the loss per epoch."""
         tc = self.tc
         self._set_modes(tc.final_topology, tc.final_split)  # sample decisions of every head
-        ros = [self.ppo.collect() for _ in range(tc.pretrain_rollouts)]
+        bar = self._bar(tc.pretrain_rollouts, "stage 1: sampling decisions", leave=False, unit="rollout")
+        ros = []
+        for _ in range(tc.pretrain_rollouts):
+            ros.append(self.ppo.collect())
+            bar.update(1)
+        bar.close()
         from dualgraph.nn.encoder import GraphBatch
         from dualgraph.nn.policy import Actions
 
@@ -216,7 +232,7 @@ class Trainer:
         n = lt.shape[0]
         mb = max(32, n // 8)
         losses = []
-        bar = self._bar(tc.pretrain_epochs, "stage 1: predictor pretraining")
+        bar = self._bar(tc.pretrain_epochs, "stage 1: predictor pretraining", unit="epoch")
         self.policy.train()
         for epoch in range(tc.pretrain_epochs):
             perm = torch.randperm(n, generator=self.gen)
@@ -265,7 +281,8 @@ class Trainer:
         """Stages 2 and 3: PPO updates with the given head modes, checkpointing every few updates (a resumed
         stage continues with the updates it has left). ``pred_coef`` overrides the PPO config's ``c_p``."""
         self._set_modes(topology, split)
-        bar = self._bar(updates, f"stage {'2: assignment' if stage == 'assign_rl' else '3: joint'} RL")
+        name = "2: assignment" if stage == "assign_rl" else "3: joint"
+        bar = self._bar(updates, f"stage {name} RL", unit="update")
         bar.update(self.updates_done.get(stage, 0))
         hist: list[dict] = []
         left = updates - self.updates_done.get(stage, 0)
