@@ -54,6 +54,9 @@ hydra:
       $CONFIG
 
       ${hydra.help.footer}
+  callbacks:  # -m sweeps: one line per finished job with the count and the ETA
+    sweep_progress:
+      _target_: dualgraph.experiments.sweep_progress.SweepProgress
   sweep:  # -m sweeps land under outputs/ too: `tensorboard --logdir outputs` sees every run
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}

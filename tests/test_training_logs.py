@@ -162,3 +162,35 @@ def test_imitation_shows_a_bar_per_labelling_and_fitting_phase():
         ("labelling", 3, "episode"), ("fitting", 2, "epoch"),
     ]  # fmt: skip
     assert all(sum(ticks) == total for _, total, _, ticks in bars)
+
+
+# ---------------------------------------------------------------------------------------------- sweeps
+def test_sweep_job_count_follows_the_basic_sweepers_rule():
+    from omegaconf import OmegaConf
+
+    from dualgraph.experiments.sweep_progress import count_jobs, eta_text
+
+    cfg = OmegaConf.create(
+        {"hydra": {"sweeper": {"params": {"variant": "a,b,c", "seed": "0,1"}},
+                   "overrides": {"task": ["seed=0,1,2,3", "train=quick"]}}}
+    )  # fmt: skip
+    assert count_jobs(cfg) == 12  # the command line's seed wins over the params'
+    assert eta_text(0, 4, 10.0).endswith("ETA ?")
+    assert eta_text(1, 4, 10.0) == "1/4 jobs, 0:00:10 elapsed, ETA 0:00:30"
+
+
+def test_a_sweep_prints_one_line_per_job_with_the_eta(tmp_path):
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "CI": "true"}
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "benchmark.py"), "-m", "experiment=task_graphs", "seed=0,1",
+         f"results_dir={tmp_path / 'res'}", f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+        capture_output=True, text=True, timeout=300, cwd=ROOT, env=env,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    lines = [x for x in p.stdout.splitlines() if x.startswith("sweep:")]
+    assert lines[0] == f"sweep: 2 jobs -> {tmp_path / 'sweep'}"
+    assert "1/2 jobs" in lines[1] and "ETA" in lines[1] and "seed=0" in lines[1]
+    assert "2/2 jobs" in lines[2] and lines[2].endswith("ETA 0:00:00")
