@@ -1,7 +1,12 @@
 """Gymnasium environment (DESIGN.md §5), id ``dualgraph/UAVTaskAllocation-v0``: registered by ``import
 dualgraph`` already (lazily, when gymnasium is imported) and again, idempotently, by ``import dualgraph.env``.
 
-The only layer above the physical model that imports gymnasium.
+The only layer above the physical model that imports gymnasium. In other people's code: gymnasium's
+checkers, vector envs (``gymnasium.make_vec``, sync / async) and wrappers take the env as it is; TorchRL's
+``GymEnv`` / ``GymWrapper`` too (no observation key is a reserved name, the numbers in ``info`` are numpy
+scalars: :data:`STEP_INFO_KEYS`); libraries that want flat spaces (Stable-Baselines3) take
+:func:`~dualgraph.env.wrappers.flat_env` (:class:`~dualgraph.env.wrappers.FlatAction` + gymnasium's
+``FlattenObservation``).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from dualgraph.env.environment import (
     UAVTaskAllocationEnv,
     register,
 )
+from dualgraph.env.wrappers import FlatAction, flat_env
 
 __all__ = [
     "ENV_ID",
@@ -24,7 +30,9 @@ __all__ = [
     "STEP_INFO_KEYS",
     "STEP_INFO_OBJECTS",
     "EnvConfig",
+    "FlatAction",
     "UAVTaskAllocationEnv",
+    "flat_env",
     "register",
 ]
 
