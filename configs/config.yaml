@@ -13,6 +13,7 @@ defaults:
   - recipe: default
   - _self_
   - experiment: null
+  - override hydra/help: groups  # --help lists the script's own groups (configs/hydra/help/groups.yaml)
 
 seed: 0
 # split rule of the final policy (stage 3 and evaluation): learn | mean (Mean Split) | none (No Split)
@@ -39,21 +40,6 @@ eval:
 hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  help:  # the script's own config groups (dualgraph.experiments.config_groups), not every directory here
-    template: |-
-      ${hydra.help.header}
-
-      == Configuration groups of ${hydra.job.name}.py ==
-      Compose your configuration from those groups (group=option)
-
-      ${dualgraph_groups:${hydra.job.name}}
-
-      == Config ==
-      Override anything in the config (foo.bar=value)
-
-      $CONFIG
-
-      ${hydra.help.footer}
   callbacks:  # -m sweeps: one line per finished job with the count and the ETA
     sweep_progress:
       _target_: dualgraph.experiments.sweep_progress.SweepProgress

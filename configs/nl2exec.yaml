@@ -1,4 +1,8 @@
 # scripts/nl2exec.py: natural language -> task graph -> decision -> kinematic execution (paper Sec. IV-B).
+defaults:
+  - override hydra/help: groups  # --help: this script's config groups (none)
+  - _self_
+
 text: >-
   survey A at (20, 30) radius 5; then analyse B at (50, 60); C at (10, 80) after A and B;
   D at (70, 20) data 12 deadline 40

@@ -3,6 +3,10 @@
 # mode=experiment: makespan vs task-graph complexity for Proposed, HEFT and Greedy
 # (grid: configs/experiment/sim3d.yaml, bench.sim3d; `+sweep.<key>=...` overrides it);
 # mode=plot: redraw the experiment's figure from results_dir/summary.csv.
+defaults:
+  - override hydra/help: groups  # --help: this script's config groups (none)
+  - _self_
+
 mode: run
 quick: false                # run: the 3-task quick_text (the CI scenario); experiment: 1 seed x 2 complexities
 text: >-

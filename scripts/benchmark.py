@@ -23,7 +23,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate, to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
-from dualgraph.experiments.config_groups import foreign_groups, register_help_resolver
+from dualgraph.experiments.config_groups import refuse_foreign_groups, register_help_resolver
 
 
 def quiet_schema_warning() -> None:
@@ -199,9 +199,7 @@ def main(cfg: DictConfig) -> None:
     from dualgraph.experiments.merging import merge_experiment
 
     quiet_schema_warning()
-    notes = foreign_groups("benchmark", HydraConfig.get().runtime.choices)
-    if notes:  # e.g. +baseline=NAME is train.py's
-        raise SystemExit("error: " + "\nerror: ".join(notes))
+    refuse_foreign_groups("benchmark")  # e.g. +baseline=NAME is train.py's
     if "bench" not in cfg or OmegaConf.is_missing(cfg.bench, "name"):
         names = sorted(p.stem for p in (Path(__file__).parents[1] / "configs" / "experiment").glob("*.yaml"))
         raise SystemExit(f"choose an experiment: experiment=<{'|'.join(n for n in names if n != 'base')}>")

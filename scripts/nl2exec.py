@@ -28,13 +28,17 @@ from omegaconf import DictConfig
 matplotlib.use("Agg")
 
 from dualgraph.experiments.application import plan, plot_gantt, plot_trajectories, report  # noqa: E402
+from dualgraph.experiments.config_groups import refuse_foreign_groups, register_help_resolver  # noqa: E402
 from dualgraph.language import text_to_graph  # noqa: E402
 from dualgraph.physics.control.execution import execute  # noqa: E402
 from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
 
+register_help_resolver(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "configs"))
+
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="nl2exec")
 def main(cfg: DictConfig) -> None:
+    refuse_foreign_groups("nl2exec")  # --help: configs/hydra/help/groups.yaml
     client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
     graph = text_to_graph(cfg.text, client)
     sc, dec, source, out = plan(graph, cfg.scenario, cfg.seed, cfg.method, cfg.checkpoint, cfg.allocator)

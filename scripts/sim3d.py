@@ -33,6 +33,7 @@ from dualgraph.app.sim3d import ColourDetector, SimConfig, run_plan  # noqa: E40
 from dualgraph.app.sim3d import experiment as exp  # noqa: E402
 from dualgraph.app.sim3d.plots import fig_experiment, plot_gantt_3d, plot_trajectories_3d  # noqa: E402
 from dualgraph.experiments.application import plan  # noqa: E402
+from dualgraph.experiments.config_groups import refuse_foreign_groups, register_help_resolver  # noqa: E402
 from dualgraph.language import TaskGraph, text_to_graph  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,8 +140,12 @@ def experiment(cfg: DictConfig) -> None:
     )
 
 
+register_help_resolver(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "configs"))
+
+
 @hydra.main(version_base="1.3", config_path="../configs", config_name="sim3d")
 def main(cfg: DictConfig) -> None:
+    refuse_foreign_groups("sim3d")  # --help: configs/hydra/help/groups.yaml
     if cfg.mode == "run":
         run(cfg)
     elif cfg.mode == "experiment":

@@ -34,7 +34,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from dualgraph.experiments.config_groups import foreign_groups, register_help_resolver
+from dualgraph.experiments.config_groups import refuse_foreign_groups, register_help_resolver
 
 log = logging.getLogger("train")
 CONFIGS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "configs")
@@ -167,10 +167,7 @@ def main(cfg: DictConfig) -> None:
 
     from dualgraph.rl.stages import Trainer
 
-    notes = foreign_groups("train", HydraConfig.get().runtime.choices)
-    if notes:  # e.g. experiment=completion belongs to benchmark.py: refuse instead of switching the recipe
-        print("error: " + "\nerror: ".join(notes), file=sys.stderr)
-        sys.exit(2)
+    refuse_foreign_groups("train")  # e.g. experiment=NAME is benchmark.py's: not a silently switched recipe
     torch.set_num_threads(cfg.torch_threads)
     out_dir = HydraConfig.get().runtime.output_dir
     log.info("run directory %s (TensorBoard logs, checkpoints, evaluation, train.log)", out_dir)

@@ -82,3 +82,11 @@ def test_benchmark_refuses_a_train_group(bad):
     p = run_script("benchmark", "experiment=completion", bad)
     assert p.returncode != 0
     assert "baseline=heft" in p.stderr and "scripts/train.py" in p.stderr
+
+
+def test_scripts_without_groups_say_so_and_refuse_one():
+    text = group_listing("sim3d", CONFIGS)
+    assert text.startswith("(none: sim3d.py's settings are plain keys")
+    assert "experiment (scripts/benchmark.py)" in text
+    p = run_script("nl2exec", "+model=gnn")
+    assert p.returncode == 2 and "model=gnn" in p.stderr and "scripts/train.py" in p.stderr

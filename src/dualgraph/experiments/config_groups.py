@@ -12,6 +12,8 @@ from typing import Any
 SCRIPT_GROUPS: dict[str, tuple[str, ...]] = {
     "train": ("env", "model", "algo", "train", "recipe", "baseline"),
     "benchmark": ("env", "model", "algo", "train", "recipe", "experiment"),
+    "nl2exec": (),
+    "sim3d": (),
 }
 """Script (``scripts/<name>.py``) -> the config groups it reads. ``baseline`` is an optional group
 (``+baseline=NAME`` adds one baseline to train.py's final evaluation)."""
@@ -48,7 +50,7 @@ def group_listing(script: str, configs: str | Path) -> str:
     own = SCRIPT_GROUPS.get(script)
     if own is None:
         return f"(no config groups are known for {script}.py)"
-    lines = []
+    lines = [] if own else [f"(none: {script}.py's settings are plain keys, e.g. seed=1)"]
     for group in own:
         options = sorted(p.stem for p in (root / group).glob("*.yaml"))
         if group == "experiment":
@@ -59,6 +61,19 @@ def group_listing(script: str, configs: str | Path) -> str:
         refused = "; ".join(f"{g} ({', '.join(owners(g))})" for g in others)
         lines += ["", f"Not {script}.py's (an error here): {refused}"]
     return "\n".join(lines)
+
+
+def refuse_foreign_groups(script: str) -> None:
+    """In a Hydra run of ``scripts/<script>.py``: exit with status 2 and one ``error:`` line per chosen
+    config group of another script (:func:`foreign_groups`), before anything runs."""
+    import sys
+
+    from hydra.core.hydra_config import HydraConfig
+
+    notes = foreign_groups(script, HydraConfig.get().runtime.choices)
+    if notes:
+        print("\n".join(f"error: {n}" for n in notes), file=sys.stderr)
+        raise SystemExit(2)
 
 
 def register_help_resolver(configs: str | Path) -> None:
