@@ -49,13 +49,13 @@ def test_a_group_of_another_script_is_named_with_its_owner():
     assert "baseline=heft" in note and "scripts/train.py" in note
 
 
-def test_train_help_lists_its_groups_and_refuses_an_experiment():
+def test_train_help_lists_its_groups_and_refuses_an_experiment(tmp_path):
     p = run_script("train", "--help")
     assert p.returncode == 0, p.stderr[-2000:]
     out = p.stdout
     groups = out[out.index("== Configuration groups of train.py ==") : out.index("== Config ==")]
     assert "recipe: default, paper" in groups and "experiment:" not in groups
-    p = run_script("train", "experiment=completion", "train=quick")
+    p = run_script("train", "experiment=completion", "train=quick", f"hydra.run.dir={tmp_path}")
     assert p.returncode == 2
     assert "experiment=completion" in p.stderr and "scripts/benchmark.py" in p.stderr
     assert "Traceback" not in p.stderr
@@ -78,15 +78,15 @@ def test_train_plus_baseline_adds_that_baseline_to_the_final_evaluation(tmp_path
 
 
 @pytest.mark.parametrize("bad", ["+baseline=heft"])
-def test_benchmark_refuses_a_train_group(bad):
-    p = run_script("benchmark", "experiment=completion", bad)
+def test_benchmark_refuses_a_train_group(bad, tmp_path):
+    p = run_script("benchmark", "experiment=completion", bad, f"hydra.run.dir={tmp_path}")
     assert p.returncode != 0
     assert "baseline=heft" in p.stderr and "scripts/train.py" in p.stderr
 
 
-def test_scripts_without_groups_say_so_and_refuse_one():
+def test_scripts_without_groups_say_so_and_refuse_one(tmp_path):
     text = group_listing("sim3d", CONFIGS)
     assert text.startswith("(none: sim3d.py's settings are plain keys")
     assert "experiment (scripts/benchmark.py)" in text
-    p = run_script("nl2exec", "+model=gnn")
+    p = run_script("nl2exec", "+model=gnn", f"hydra.run.dir={tmp_path}")
     assert p.returncode == 2 and "model=gnn" in p.stderr and "scripts/train.py" in p.stderr
