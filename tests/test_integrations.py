@@ -17,6 +17,8 @@ from dualgraph.env import ENV_ID, FINAL_INFO_KEYS, RESET_INFO_KEYS, STEP_INFO_KE
 from dualgraph.env.wrappers import FlatAction, flat_env
 
 ROOT = Path(__file__).resolve().parents[1]
+# torchrl 0.15 warns about its own weight-updater classes when torchrl.collectors is imported
+pytestmark = pytest.mark.filterwarnings("ignore:Creating .*WeightUpdater.*:DeprecationWarning")
 SMALL = {"n_uavs": 3, "n_tasks": (2, 3)}
 RESERVED = {"done", "terminated", "truncated", "reward", "action", "next", "observation", "info"}
 
