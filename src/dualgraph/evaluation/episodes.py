@@ -97,7 +97,8 @@ def run_episode(
     """Run one episode of ``method`` on ``scenario`` and measure it.
 
     Args:
-        method: a :mod:`dualgraph.baselines` method (or anything with ``decide`` / ``reset``).
+        method: a :class:`~dualgraph.baselines.Method`, or any object with ``decide(scenario, timeline)``
+            (``reset(seed)`` and ``name`` are optional: see :class:`~dualgraph.baselines.Method`).
         scenario: the instance.
         seed: recorded, and passed to ``method.reset`` (re-seeds randomised methods per episode).
         name: the record's method label (default ``method.name``).
@@ -130,8 +131,10 @@ def play_episode(
     """:func:`run_episode` (the same arguments), returning the whole :class:`Episode`: the record, the outcome
     and every decision with its allocation."""
     w1, w2, w3 = omega
-    method.reset(seed)
-    label = name or method.name
+    label = name or method_name(method)
+    reset = getattr(method, "reset", None)
+    if reset is not None:
+        reset(seed)
     sc = scenario
     utils, plans, times, decs, allocs = [], [], [], [], []
     if not through_env:
@@ -174,10 +177,20 @@ def play_episode(
         _, r, done, _, info = env.step(u.decision_to_action(dec))
         reward += r
     out = info["outcome"]
-    n_inf = info["n_infeasible_allocations"]
+    n_inf = int(info["n_infeasible_allocations"])
     rc = u.reconfigure
     rec = _record(label, seed, sc, complexity, rc, out, utils, plans, n_inf, reward, times, w1, w2)
     return Episode(rec, out, tuple(decs), tuple(allocs))
+
+
+def method_name(method: Any) -> str:
+    """``method.name``, else the class name; ``TypeError`` if ``method`` has no callable ``decide``."""
+    if not callable(getattr(method, "decide", None)):
+        raise TypeError(
+            f"method: {type(method).__name__} has no decide(scenario, timeline) method (see "
+            "dualgraph.baselines.Method for the interface)"
+        )
+    return str(getattr(method, "name", None) or type(method).__name__)
 
 
 def _as_list(v: Any) -> list:
@@ -211,7 +224,7 @@ def evaluate(
         named = list(methods.items())
     else:
         objs = [make_method(m) if isinstance(m, str) else m for m in methods]
-        named = [(m.name, m) for m in objs]
+        named = [(method_name(m), m) for m in objs]
     seeds = list(seeds)
     out = []
     for n in _as_list(n_uavs):
