@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dualgraph.physics.decision import Decision
+from dualgraph.physics.decision import Decision, restrict
 
 if TYPE_CHECKING:
     from dualgraph.physics.timeline import Timeline
@@ -18,7 +18,8 @@ def action_to_decision(
     action: Mapping[str, Any], timeline: Timeline, static: Any, max_tasks: int, max_uavs: int, n_pairs: int
 ) -> tuple[Decision, dict[str, tuple]]:
     """Interpret an action (see :class:`~dualgraph.env.UAVTaskAllocationEnv`) at the timeline's current epoch;
-        ``static`` is the env's per-scenario view (:func:`~dualgraph.env.observation.obs_static`).
+    ``static`` is the env's per-scenario view (:func:`~dualgraph.env.observation.obs_static`). The fields are
+    checked here; the masking rule is :func:`dualgraph.physics.decision.restrict`.
 
     Returns:
         The :class:`Decision` (rows of started tasks hold their frozen values) and the masked parts:
@@ -44,41 +45,9 @@ def action_to_decision(
     split_a = _field(action, "split", (mt, nu))
     if split_a.size and (split_a.min() < 0 or split_a.max() > 1):
         raise ValueError("action['split']: entries must be in [0, 1]")
-    tl, st = timeline, static
-    n, pairs, candidate = st.n_uavs, st.pairs, st.pair_candidate_list
-    topology, bad_links = [], []
-    members = [{i} for i in range(nu)]  # C_{i,m} = {i} ∪ N_i(A) per sensing UAV i
-    for k, bit in enumerate(topo_a.tolist()):
-        if bit:
-            i, j = pairs[k]
-            if candidate[k]:
-                topology.append((i, j))
-                members[i].add(j)
-                members[j].add(i)
-            else:
-                bad_links.append((i, j))
-    a_list, x = assign_a.tolist(), split_a.tolist()
-    assign_out, split_out = list(tl.assign), list(tl.split)
-    bad_assign, bad_split = [], []
-    for m in tl.unstarted:
-        i = a_list[m]
-        if i >= n:
-            bad_assign.append((m, i, i % n))
-            i %= n
-        assign_out[m] = i
-        c = members[i]
-        kept, total = [], 0.0
-        for j, v in enumerate(x[m]):
-            if v > 0.0:
-                if j in c:
-                    kept.append((j, v))
-                    total += v
-                else:
-                    bad_split.append((m, j))
-        split_out[m] = tuple((j, v / total) for j, v in kept) if total > 0.0 else ((i, 1.0),)
-    masked = {"assign": tuple(bad_assign), "topology": tuple(bad_links), "split": tuple(bad_split)}
-    dec = Decision(assign=tuple(assign_out), topology=tuple(topology), split=tuple(split_out))
-    return dec, masked
+    pairs = static.pairs
+    links = [pairs[k] for k, bit in enumerate(topo_a.tolist()) if bit]
+    return restrict(timeline.scenario, timeline, assign_a.tolist(), links, split_a.tolist())
 
 
 def decision_to_action(

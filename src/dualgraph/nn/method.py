@@ -23,7 +23,7 @@ from dualgraph.nn.policy import (
     resolve_device,
     torch_threads,
 )
-from dualgraph.physics.decision import Decision
+from dualgraph.physics.decision import Decision, restrict
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key
 from dualgraph.physics.scenario import Scenario
@@ -125,34 +125,16 @@ def load_policy(path: str | os.PathLike, map_location: str = "cpu") -> DualGraph
 
 
 def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | None) -> Decision:
-    """One policy decision (batch of 1) → a validated-shape :class:`Decision` for ``scenario``.
-
-    Links are restricted to candidates, split rows to ``C_{i,m}`` (renormalised; all zero → local), and
-    started tasks keep their frozen assignment and split.
-    """
+    """One policy decision (batch of 1) → a validated-shape :class:`Decision` for ``scenario``: the masking
+    rule of :func:`~dualgraph.physics.decision.restrict` (links restricted to candidates, split rows to
+    ``C_{i,m}`` and renormalised, all zero → local, started tasks frozen) on the real UAVs and tasks."""
     n, m = scenario.n_uavs, scenario.n_tasks
-    adj = act.adj[0, :n, :n].cpu().numpy() & scenario.candidate_adj
-    assign = act.assign[0, :m].cpu().numpy().astype(int)
-    x = act.split[0, :m, :n].detach().cpu().numpy().astype(float)
-    started = set(range(m)) - set(timeline.unstarted) if timeline is not None else set()
-    for k in range(m):
-        if k in started:
-            assign[k] = timeline.assign[k]
-            x[k] = 0.0
-            for j, v in timeline.split[k]:
-                x[k, j] = v
-            continue
-        i = assign[k]
-        ok = adj[i].copy()
-        ok[i] = True
-        x[k] = np.where(ok, x[k], 0.0)
-        s = x[k].sum()
-        if s <= 0:
-            x[k] = 0.0
-            x[k, i] = 1.0
-        else:
-            x[k] /= s
-    return Decision.from_arrays(assign, adj, x)
+    adj = act.adj[0, :n, :n].cpu().numpy()
+    iu, ju = np.nonzero(np.triu(adj, 1))
+    assign = act.assign[0, :m].cpu().numpy().astype(int).tolist()
+    x = act.split[0, :m, :n].detach().cpu().numpy().astype(float).tolist()
+    links = zip(iu.tolist(), ju.tolist(), strict=True)
+    return restrict(scenario, timeline, assign, links, x)[0]
 
 
 PLANS = ("epoch", "rollout", "search", "search_heft")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -18,6 +19,7 @@ from dualgraph.physics.errors import (
 
 if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
+    from dualgraph.physics.timeline import Timeline
 
 SPLIT_SUM_TOL = 1e-6
 _UAV_KEY = re.compile(r"0|[1-9][0-9]{0,8}", re.ASCII)  # a split key: a UAV index in canonical decimal
@@ -151,6 +153,81 @@ class Decision:
                 total += x
             if abs(total - 1.0) > SPLIT_SUM_TOL:
                 raise ValidationError(f"split[{m}]", f"fractions must sum to 1, got {total!r}")
+
+
+def restrict(
+    scenario: Scenario,
+    timeline: Timeline | None,
+    assign: Sequence[int],
+    links: Iterable[tuple[int, int]],
+    split: Sequence[Sequence[float]],
+) -> tuple[Decision, dict[str, tuple]]:
+    """The action-masking rule (DESIGN.md §5): a requested, possibly padded (Y, A, X) as a :class:`Decision`
+    for ``scenario`` at ``timeline``'s epoch, and what was masked. The env's action codec and the policy's
+    decisions both go through it.
+
+    - **links** ``(i, j)``, ``i < j``: kept only on candidate links (a pair with a UAV index ``>= N`` or not a
+      candidate is dropped and reported); the decision's topology keeps the given order.
+    - **assign** of a pending task: a UAV index ``i >= N`` (a padded slot) becomes ``i mod N`` (reported).
+    - **split** row of a pending task sensed by i: its positive entries restricted to the computing set
+      ``C_{i,m} = {i} ∪ N_i(A)`` under the kept links (eq. eqSplitRatioConstraint; positive entries outside
+      it, padded UAVs included, are reported) and renormalised: the kept fractions, in UAV order, are
+      summed left to right and each divided by the sum; all zero: local, ``x_ii = 1``.
+    - **started tasks** (not in ``timeline.unstarted``) keep their frozen assignment and split row; their
+      entries are ignored. Entries of padded tasks (``m >= M``) are ignored.
+
+    Args:
+        scenario: the instance (N UAVs, M tasks, candidate links).
+        timeline: the current state (``None``: t = 0, every task pending).
+        assign: sensing UAV per task, length ``>= M``.
+        links: requested links as pairs ``(i, j)`` with ``i < j``.
+        split: per task (``>= M`` rows) the requested fraction per UAV (``split[m][j]``, ``j = 0, 1, ...``,
+            at least N entries), any non-negative numbers.
+
+    Returns:
+        ``(decision, masked)``, ``masked = {"assign": ((m, given, used), ...), "topology": ((i, j), ...),
+        "split": ((m, j), ...)}``.
+    """
+    n, m_count = scenario.n_uavs, scenario.n_tasks
+    cand = scenario.memo("candidate_adj_lists", _candidate_lists)
+    topology, bad_links = [], []
+    members = [{i} for i in range(n)]  # C_{i,m} = {i} ∪ N_i(A) per sensing UAV i
+    for i, j in links:
+        if i < n and j < n and cand[i][j]:
+            topology.append((i, j))
+            members[i].add(j)
+            members[j].add(i)
+        else:
+            bad_links.append((i, j))
+    if timeline is None:
+        pending: Iterable[int] = range(m_count)
+        assign_out: list[int] = [0] * m_count
+        split_out: list = [()] * m_count
+    else:
+        pending, assign_out, split_out = timeline.unstarted, list(timeline.assign), list(timeline.split)
+    bad_assign, bad_split = [], []
+    for m in pending:
+        i = assign[m]
+        if i >= n:
+            bad_assign.append((m, i, i % n))
+            i %= n
+        assign_out[m] = i
+        c = members[i]
+        kept, total = [], 0.0
+        for j, v in enumerate(split[m]):
+            if v > 0.0:
+                if j in c:
+                    kept.append((j, v))
+                    total += v
+                else:
+                    bad_split.append((m, j))
+        split_out[m] = tuple((j, v / total) for j, v in kept) if total > 0.0 else ((i, 1.0),)
+    masked = {"assign": tuple(bad_assign), "topology": tuple(bad_links), "split": tuple(bad_split)}
+    return Decision(assign=tuple(assign_out), topology=tuple(topology), split=tuple(split_out)), masked
+
+
+def _candidate_lists(scenario: Scenario) -> list[list[bool]]:
+    return scenario.candidate_adj.tolist()
 
 
 def pending_loads(decision: Decision, pending) -> Decision:
