@@ -60,13 +60,14 @@ def parse_mode(spec: str) -> tuple[str, int, str, str]:
 
 
 def load_policy(path: str):
-    """The policy of checkpoint ``path`` (:func:`dualgraph.nn.method.load_policy`: missing, truncated,
-    unsafe, wrong architecture and non-finite weights alike); :class:`UsageError` naming the file."""
-    from dualgraph.nn.method import CheckpointError
-    from dualgraph.nn.method import load_policy as read_policy
+    """The policy of checkpoint ``path`` (:meth:`dualgraph.nn.policy.DualGraphPolicy.from_checkpoint`:
+    missing, truncated, unsafe, wrong architecture and non-finite weights alike); :class:`UsageError` naming
+    the file."""
+    from dualgraph.nn.checkpoint import CheckpointError
+    from dualgraph.nn.policy import DualGraphPolicy
 
     try:
-        return read_policy(path)
+        return DualGraphPolicy.from_checkpoint(path)
     except CheckpointError as exc:
         raise UsageError(f"--checkpoint: {exc}") from None
 

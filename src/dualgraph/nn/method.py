@@ -1,13 +1,7 @@
-"""The trained policy as a method of the evaluation harness / CLI (same interface as the baselines), and
-the guarded checkpoint reader every user-facing load goes through (:func:`read_checkpoint`,
-:func:`load_policy`)."""
+"""The trained policy as a method of the evaluation harness / CLI (same interface as the baselines); its
+checkpoints are read by :mod:`dualgraph.nn.checkpoint`."""
 
 from __future__ import annotations
-
-import os
-import pickle
-import warnings
-from typing import Any
 
 import numpy as np
 import torch
@@ -18,110 +12,14 @@ from dualgraph.nn.policy import (
     INFERENCE_THREADS,
     Actions,
     DualGraphPolicy,
-    PolicyConfig,
     obs_to_batch,
     resolve_device,
     torch_threads,
 )
 from dualgraph.physics.decision import Decision, restrict
-from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline, allocate_and_apply, hold
-
-
-class CheckpointError(ValidationError):
-    """A checkpoint that cannot be used: ``"<file>: <reason>"`` (the command line prints it, exit code 2)."""
-
-
-def _first_line(e: BaseException) -> str:
-    """The first informative line of an exception (torch's state-dict errors put the detail on line 2)."""
-    lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
-    if not lines:
-        return type(e).__name__
-    text = lines[0] if not lines[0].endswith(":") or len(lines) == 1 else f"{lines[0]} {lines[1]}"
-    return text if len(text) <= 160 else text[:157] + "..."
-
-
-# how torch checkpoints begin: a zip archive (torch.save since 1.6) or a pickle (protocol 2+, legacy format)
-_TORCH_MAGIC = (b"PK\x03\x04", b"\x80")
-
-
-def read_checkpoint(path: str | os.PathLike, map_location: str = "cpu") -> dict[str, Any]:
-    """``torch.load(path, weights_only=True)`` of a checkpoint dict; every failure is one
-    :class:`CheckpointError` naming the file and the reason (missing, a directory, empty, truncated, not a
-    torch file, objects other than plain data, not a dict)."""
-    name = os.fspath(path)
-    if os.path.isdir(name):
-        raise CheckpointError(name, "is a directory, not a checkpoint file")
-    if not os.path.isfile(name):
-        raise CheckpointError(name, "no such file" if not os.path.exists(name) else "not a regular file")
-    try:
-        with open(name, "rb") as fh:
-            head = fh.read(4)
-    except OSError as e:
-        raise CheckpointError(name, f"cannot be read ({e.strerror or e})") from None
-    if not head:
-        raise CheckpointError(name, "empty file, not a checkpoint")
-    if not head.startswith(_TORCH_MAGIC):
-        raise CheckpointError(name, "not a torch checkpoint (neither a zip archive nor a pickle)")
-    try:
-        with warnings.catch_warnings():  # torch warns (several lines) before refusing an unsafe pickle
-            warnings.simplefilter("ignore")
-            ck = torch.load(name, map_location=map_location, weights_only=True)
-    except pickle.UnpicklingError as e:
-        if "weights only" in str(e).lower():
-            raise CheckpointError(
-                name, "refused: it holds objects other than tensors and plain data (weights_only load)"
-            ) from None
-        raise CheckpointError(name, f"not a torch checkpoint ({_first_line(e)})") from None
-    except PermissionError:
-        raise CheckpointError(name, "permission denied") from None
-    except (
-        Exception
-    ) as e:  # torch raises RuntimeError, EOFError, KeyError, ... on a truncated or foreign file
-        raise CheckpointError(
-            name, f"not a readable torch checkpoint ({type(e).__name__}: {_first_line(e)})"
-        ) from None
-    if not isinstance(ck, dict):
-        raise CheckpointError(name, f"not a checkpoint: holds a {type(ck).__name__}, expected a dict")
-    return ck
-
-
-def check_weights(name: str, state: dict[str, Any]) -> None:
-    """Raise :class:`CheckpointError` naming the file and the entry unless every entry of the state dict
-    ``state`` is a tensor and every floating tensor is finite."""
-    for key, value in state.items():
-        if not isinstance(value, torch.Tensor):
-            raise CheckpointError(name, f"model.{key}: not a tensor ({type(value).__name__})")
-        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
-            raise CheckpointError(name, f"model.{key}: non-finite weights (NaN or inf)")
-
-
-def load_policy(path: str | os.PathLike, map_location: str = "cpu") -> DualGraphPolicy:
-    """The policy of a checkpoint (:func:`read_checkpoint`), in eval mode; a wrong architecture, missing keys
-    or non-finite weights raise one :class:`CheckpointError` naming the file (the weights are checked here, at
-    load, so NaN weights are not mistaken later for a bad input)."""
-    name = os.fspath(path)
-    ck = read_checkpoint(name, map_location)
-    for key in ("policy_config", "model"):
-        if key not in ck:
-            raise CheckpointError(name, f"not a policy checkpoint: missing key {key!r}")
-    cfg, state = ck["policy_config"], ck["model"]
-    if not isinstance(cfg, dict) or not isinstance(state, dict):
-        raise CheckpointError(name, "not a policy checkpoint: policy_config and model must be dicts")
-    try:
-        pol = DualGraphPolicy(PolicyConfig(**cfg))
-    except Exception as e:  # unknown fields (TypeError), failed asserts or checks of the config
-        raise CheckpointError(name, f"policy_config does not build a policy ({_first_line(e)})") from None
-    check_weights(name, state)
-    try:
-        pol.load_state_dict(state)
-    except Exception as e:  # missing / unexpected keys or shape mismatches: another architecture
-        raise CheckpointError(
-            name, f"weights do not fit the architecture of its policy_config ({_first_line(e)})"
-        ) from None
-    return pol.eval()
 
 
 def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | None) -> Decision:
@@ -196,8 +94,9 @@ class PolicyMethod(Method):
 
     @classmethod
     def from_checkpoint(cls, path: str, **kw) -> PolicyMethod:
-        """The policy of a checkpoint file (:func:`load_policy`: bad files raise :class:`CheckpointError`)."""
-        return cls(load_policy(path), **kw)
+        """The policy of a checkpoint file (:meth:`DualGraphPolicy.from_checkpoint`: bad files raise
+        :class:`~dualgraph.nn.checkpoint.CheckpointError`)."""
+        return cls(DualGraphPolicy.from_checkpoint(path), **kw)
 
     def reset(self, seed: int | None = None) -> None:
         if seed is not None:

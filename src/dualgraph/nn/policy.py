@@ -25,6 +25,7 @@ from dualgraph.env.observation import (
     TaskFeature,
     UavFeature,
 )
+from dualgraph.nn.checkpoint import load_model
 from dualgraph.nn.encoder import DualGraphEncoder, Encoded, GraphBatch
 from dualgraph.nn.heads import (
     AssignHead,
@@ -432,10 +433,8 @@ class DualGraphPolicy(nn.Module):
 
     @classmethod
     def from_checkpoint(cls, path: str, map_location: str = "cpu") -> DualGraphPolicy:
-        """Load a policy saved by the trainer, in eval mode: :func:`dualgraph.nn.method.load_policy`, the one
-        checkpoint reader (plain-data ``weights_only`` load; a missing, truncated or unsafe file, another
-        architecture or non-finite weights raise one :class:`~dualgraph.nn.method.CheckpointError` naming
-        the file). Imported here: ``nn/method.py`` imports this module."""
-        from dualgraph.nn.method import load_policy
-
-        return load_policy(path, map_location)
+        """Load a policy saved by the trainer, in eval mode, through
+        :func:`dualgraph.nn.checkpoint.load_model` (the one checkpoint reader: plain-data ``weights_only``
+        load; a missing, truncated or unsafe file, another architecture or non-finite weights raise one
+        :class:`~dualgraph.nn.checkpoint.CheckpointError` naming the file)."""
+        return load_model(path, lambda cfg: cls(PolicyConfig(**cfg)), map_location)

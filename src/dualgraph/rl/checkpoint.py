@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from dualgraph.nn.method import CheckpointError, check_weights, read_checkpoint
+from dualgraph.nn.checkpoint import CheckpointError, check_weights, read_checkpoint
 from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig
 
 __all__ = ["CheckpointError", "load_checkpoint", "restore", "save_checkpoint"]
@@ -45,8 +45,8 @@ def save_checkpoint(
 
 def load_checkpoint(path: str) -> dict[str, Any]:
     """Read a checkpoint with ``weights_only=True``; an unreadable, truncated, foreign or unsafe file, a
-    missing key or non-finite weights raise :class:`~dualgraph.nn.method.CheckpointError` naming it and the
-    reason."""
+    missing key or non-finite weights raise :class:`~dualgraph.nn.checkpoint.CheckpointError` naming it and
+    the reason."""
     ck = read_checkpoint(path)
     for key in ("policy_config", "model", "stage", "step", "torch_rng", "numpy_rng", "extra"):
         if key not in ck:
