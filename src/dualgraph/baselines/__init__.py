@@ -2,7 +2,8 @@
 HEFT-style list scheduling, HEFT + local search and an exhaustive-assignment oracle. numpy only (no torch /
 gymnasium).
 
-One interface: a method has a ``name`` and ``decide(scenario, timeline=None) -> Decision``. ``timeline=None``
+One interface (:class:`~dualgraph.baselines.method.Method`): a method has a ``name`` and
+``decide(scenario, timeline=None) -> Decision``. ``timeline=None``
 is the t = 0 state; otherwise the method decides the pending tasks ``timeline.unstarted`` from the state at
 ``timeline.now`` (UAV positions ``timeline.pos``, availability ``omega_sen`` / ``omega_cmp``, known finishes)
 and copies the assignment of started tasks from ``timeline.assign`` (their split rows are rebuilt by the
@@ -61,9 +62,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from dualgraph.baselines.base import EVALUATORS, METHOD_NAMES, RATE_MODES, Method, show_progress
+from dualgraph.baselines.base import EVALUATORS, METHOD_NAMES, RATE_MODES, show_progress
 from dualgraph.baselines.greedy import Greedy
 from dualgraph.baselines.heft import HEFT
+from dualgraph.baselines.method import Method
 from dualgraph.baselines.oracle import STRONG_RULE, LocalSearch, Oracle
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.baselines.simple import Nearest, RandomBaseline, ResourcePriority

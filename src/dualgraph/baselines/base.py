@@ -1,5 +1,6 @@
-"""The one interface of all decision methods, :class:`Method`, and the partial-decision helpers shared by
-the list-scheduling baselines (see :mod:`dualgraph.baselines`)."""
+"""The partial-decision helpers shared by the list-scheduling baselines (see :mod:`dualgraph.baselines`).
+The interface of all decision methods, :class:`~dualgraph.baselines.method.Method`, lives in
+:mod:`dualgraph.baselines.method` (re-exported here for older imports)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from dualgraph.baselines.method import Method  # noqa: F401  (re-export: older imports)
 from dualgraph.baselines.rules import (
     Pairs,
     Row,
@@ -367,27 +369,3 @@ def _decision(topo: Pairs, rows: list[list[Row]], assign: Sequence[int]) -> Deci
 def _state(scenario: Scenario, timeline: Timeline | None) -> tuple[Timeline, list[int], list[int]]:
     base = timeline if timeline is not None else Timeline(scenario)
     return base, list(base.unstarted), [int(i) for i in base.assign]
-
-
-# ---------------------------------------------------------------------------------------------- methods
-class Method:
-    """Base of every baseline: ``decide`` plus the env adapters."""
-
-    name = "method"
-
-    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
-        raise NotImplementedError
-
-    def reset(self, seed: int | None = None) -> None:
-        """Called by the evaluation before each episode; re-seeds randomised methods."""
-
-    def act(self, env: Any) -> dict:
-        """The env action for the current epoch of ``env`` (a ``dualgraph/UAVTaskAllocation-v0`` env)."""
-        u = env.unwrapped
-        return u.decision_to_action(self.decide(u.scenario, u.timeline))
-
-    def __call__(self, obs: Any, env: Any) -> dict:
-        return self.act(env)
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(name={self.name!r})"

@@ -3,7 +3,8 @@ finish time (see :mod:`dualgraph.baselines`)."""
 
 from __future__ import annotations
 
-from dualgraph.baselines.base import Method, Progress, _decision, make_partial
+from dualgraph.baselines.base import Progress, _decision, make_partial
+from dualgraph.baselines.method import Method
 from dualgraph.baselines.rules import (
     DecisionRule,
     pending_order,

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dualgraph.baselines.base import Method, Progress, make_partial
+from dualgraph.baselines.base import Progress, make_partial
+from dualgraph.baselines.method import Method
 from dualgraph.baselines.rules import (
     estimate_rates,
     make_topology,

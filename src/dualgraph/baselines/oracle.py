@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualgraph.baselines.base import RATE_MODES, Method, _decision, _state
+from dualgraph.baselines.base import RATE_MODES, _decision, _state
+from dualgraph.baselines.method import Method
 from dualgraph.baselines.rules import (
     DecisionRule,
     Pairs,

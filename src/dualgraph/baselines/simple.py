@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dualgraph.baselines.base import Method, _state
+from dualgraph.baselines.base import _state
+from dualgraph.baselines.method import Method
 from dualgraph.baselines.rules import (
     DecisionRule,
     neighbours,

@@ -1,0 +1,53 @@
+"""The one interface of every decision method (the baselines and the trained policy):
+:class:`Method`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from dualgraph.physics.decision import Decision
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline
+
+
+class Method:
+    """Base of every decision method: :meth:`decide` plus the env adapters (:meth:`act`, ``__call__``).
+
+    A subclass sets ``name`` (the label of its results) and implements :meth:`decide`; a randomised one also
+    :meth:`reset`.
+    """
+
+    name = "method"
+
+    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
+        """The decision (Y, A, X) for every task of ``scenario`` at ``timeline``'s epoch.
+
+        Args:
+            scenario: the instance.
+            timeline: ``None`` for the t = 0 state (every task pending). Otherwise the current state of the
+                episode, read only (a method must not change it; fork it for look-ahead,
+                :meth:`Timeline.fork` or :func:`~dualgraph.physics.timeline.hold`): decide the pending tasks
+                ``timeline.unstarted`` from the state at ``timeline.now`` (UAV positions ``timeline.pos``,
+                availability ``omega_sen`` / ``omega_cmp``, known finishes) and copy the assignment of the
+                started tasks from ``timeline.assign``. Their split rows are the method's to fill so that
+                the decision validates under the new topology; the timeline keeps the frozen ones anyway.
+
+        Returns:
+            A :class:`~dualgraph.physics.decision.Decision` with one entry per task that validates against
+            ``scenario`` (:meth:`Decision.validate`).
+        """
+        raise NotImplementedError
+
+    def reset(self, seed: int | None = None) -> None:
+        """Called by the evaluation before each episode; re-seeds randomised methods."""
+
+    def act(self, env: Any) -> dict:
+        """The env action for the current epoch of ``env`` (a ``dualgraph/UAVTaskAllocation-v0`` env)."""
+        u = env.unwrapped
+        return u.decision_to_action(self.decide(u.scenario, u.timeline))
+
+    def __call__(self, obs: Any, env: Any) -> dict:
+        return self.act(env)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"
