@@ -128,9 +128,8 @@ def test_step_decision_matches_simulate():
 
 
 def _record_allocations(monkeypatch) -> list:
-    """Record the env's allocations (it allocates through ``physics.timeline.hold.pending_allocation``,
-    which looks ``allocate`` up in :mod:`dualgraph.physics.allocation` at each call)."""
-    import dualgraph.physics.allocation as alloc_mod
+    """Record the env's allocations (it allocates through ``physics.timeline.holding.pending_allocation``)."""
+    import dualgraph.physics.timeline.holding as alloc_mod
 
     calls = []
     real = alloc_mod.allocate

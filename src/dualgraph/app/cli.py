@@ -30,17 +30,6 @@ class _Parser(argparse.ArgumentParser):
         raise CLIError(f"{self.prog}: {message}")
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
-
-
 def _check_common(args: argparse.Namespace) -> None:
     """Pure argument checks shared by the subcommands (e.g. a ``--timeout`` must be finite and > 0)."""
     timeout = getattr(args, "timeout", None)

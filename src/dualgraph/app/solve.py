@@ -68,7 +68,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
 
 def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
-    from dualgraph.app.cli import positive_int
+    from dualgraph.app.argtypes import positive_int
 
     p = subparsers.add_parser(
         "solve",

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -41,7 +42,6 @@ from dualgraph.physics.allocation.arrays import (
 from dualgraph.physics.allocation.kkt import allocate_scalar
 from dualgraph.physics.errors import ValidationError, require_int, require_number
 from dualgraph.physics.scenario import TaskCol, UavCol
-from dualgraph.physics.timeline.simulate import rates_to_list
 
 if TYPE_CHECKING:
     from dualgraph.physics.decision import Decision
@@ -56,6 +56,7 @@ __all__ = [
     "allocate_arrays",
     "directed_links",
     "link_loads",
+    "rates_to_list",
 ]
 
 
@@ -92,6 +93,11 @@ class Allocation:
             "messages": list(self.messages),
             "iterations": int(self.iterations),
         }
+
+
+def rates_to_list(rates: Mapping[tuple[int, int], float]) -> list[dict[str, Any]]:
+    """``{(i, j): rate}`` to the §9 list form, sorted by ``(i, j)``."""
+    return [{"i": i, "j": j, "rate": r} for (i, j), r in sorted(rates.items())]
 
 
 def link_loads(scenario: Scenario, decision: Decision) -> np.ndarray:

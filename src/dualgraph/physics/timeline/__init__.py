@@ -5,7 +5,7 @@ equivalence tests."""
 from __future__ import annotations
 
 from dualgraph.physics.timeline.engine import FLIGHT_MODELS, Timeline, TimelineState, flight_time, waypoint
-from dualgraph.physics.timeline.hold import allocate_and_apply, hold, pending_allocation
+from dualgraph.physics.timeline.holding import allocate_and_apply, hold, pending_allocation
 from dualgraph.physics.timeline.outcome import Block, Outcome
 from dualgraph.physics.timeline.simulate import check_rates, parse_rates, rates_to_list, simulate
 

@@ -1,4 +1,4 @@
-"""One-shot simulation: validate, then :func:`~dualgraph.physics.timeline.hold.hold` the decision from t = 0
+"""One-shot simulation: validate, then :func:`~dualgraph.physics.timeline.hold` the decision from t = 0
 (allocate if rates are not given, run the timeline to the end)."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from dualgraph.physics.allocation import rates_to_list  # noqa: F401  (its home; re-exported here)
 from dualgraph.physics.decision import Decision
 from dualgraph.physics.errors import (
     ValidationError,
@@ -15,7 +16,7 @@ from dualgraph.physics.errors import (
     require_number,
 )
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline.hold import hold
+from dualgraph.physics.timeline.holding import hold
 from dualgraph.physics.timeline.outcome import Outcome
 
 
@@ -92,8 +93,3 @@ def parse_rates(raw: Any, n_uavs: int, field_name: str = "rates") -> dict[tuple[
             raise ValidationError(f, f"duplicate rate for link ({i}, {j})")
         out[(i, j)] = r
     return out
-
-
-def rates_to_list(rates: Mapping[tuple[int, int], float]) -> list[dict[str, Any]]:
-    """``{(i, j): rate}`` to the §9 list form, sorted by ``(i, j)``."""
-    return [{"i": i, "j": j, "rate": r} for (i, j), r in sorted(rates.items())]

@@ -19,12 +19,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
+from dualgraph.physics.allocation import Allocation, allocate
 from dualgraph.physics.decision import Decision, pending_loads
 from dualgraph.physics.timeline.engine import Timeline
 from dualgraph.physics.timeline.outcome import Outcome
 
 if TYPE_CHECKING:
-    from dualgraph.physics.allocation import Allocation
     from dualgraph.physics.scenario import Scenario
 
 
@@ -33,8 +33,6 @@ def pending_allocation(
 ) -> Allocation:
     """The allocation of ``decision`` at ``timeline``'s epoch: ``allocate`` on the loads of the pending
     tasks only (:func:`~dualgraph.physics.decision.pending_loads`; DESIGN.md §5)."""
-    from dualgraph.physics.allocation import allocate
-
     return allocate(scenario, pending_loads(decision, timeline.unstarted), method=allocator)
 
 
