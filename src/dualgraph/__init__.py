@@ -40,7 +40,7 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-ENV_ID = "dualgraph/UAVTaskAllocation-v0"  # the same as dualgraph.env.ENV_ID
+ENV_ID = "dualgraph/UAVTaskAllocation-v0"  # the env's id (dualgraph.env.ENV_ID is this one)
 _ENV_ENTRY_POINT = "dualgraph.env.environment:UAVTaskAllocationEnv"
 
 

@@ -164,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     from dualgraph.app.nl2graph import add_nl2graph_parser
     from dualgraph.app.solve import add_solve_parser
     from dualgraph.baselines import METHOD_NAMES
+    from dualgraph.physics.allocation import ALLOCATORS
 
     decide_help = (
         "a method (%(choices)s) deciding a bare scenario file once at t = 0 first; without it the file "
@@ -173,12 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
         "allocate", help="allocate power and bandwidth for a case file (or --decide a scenario)"
     )
     a.add_argument("case", help="case JSON {scenario, decision, rates?}, or a scenario with --decide")
-    a.add_argument("--method", choices=("kkt", "exact", "sca"), default="kkt", help="the allocator")
+    a.add_argument("--method", choices=ALLOCATORS, default="kkt", help="the allocator")
     a.add_argument("--decide", choices=METHOD_NAMES, metavar="NAME", help=decide_help)
     a.set_defaults(func=_cmd_allocate)
     m = sub.add_parser("simulate", help="simulate a case file (allocates first if it has no rates)")
     m.add_argument("case", help="case JSON {scenario, decision, rates?}, or a scenario with --decide")
-    m.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
+    m.add_argument("--allocator", choices=ALLOCATORS, default="kkt")
     m.add_argument("--flight-model", choices=("constant", "trapezoid"), default="constant")
     m.add_argument("--decide", choices=METHOD_NAMES, metavar="NAME", help=decide_help)
     m.set_defaults(func=_cmd_simulate)

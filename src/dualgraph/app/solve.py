@@ -9,6 +9,7 @@ from typing import Any
 from dualgraph.app.output import to_json
 from dualgraph.baselines import METHOD_NAMES, Method, make_method
 from dualgraph.evaluation import solve_files
+from dualgraph.physics.allocation import ALLOCATORS
 from dualgraph.physics.errors import ValidationError
 
 
@@ -116,7 +117,7 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="print a case file {scenario, decision, rates} per scenario (the decision at t = 0) for "
         "`allocate` / `simulate`, instead of the result line",
     )
-    p.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
+    p.add_argument("--allocator", choices=ALLOCATORS, default="kkt")
     p.add_argument("--seed", type=int, default=0, help="seed of the random method and the policy's sampling")
     p.add_argument("--jobs", type=positive_int, default=1, help="worker processes of the oracle (>= 1)")
     p.set_defaults(func=_cmd_solve)

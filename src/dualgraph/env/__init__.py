@@ -6,8 +6,9 @@ The only layer above the physical model that imports gymnasium.
 
 from __future__ import annotations
 
+from dualgraph import ENV_ID
 from dualgraph.env.config import EnvConfig
-from dualgraph.env.environment import ENV_ID, UAVTaskAllocationEnv, register
+from dualgraph.env.environment import UAVTaskAllocationEnv, register
 
 __all__ = ["ENV_ID", "EnvConfig", "UAVTaskAllocationEnv", "register"]
 

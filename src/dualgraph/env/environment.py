@@ -17,6 +17,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from dualgraph import _register_env
 from dualgraph.env import actions
 from dualgraph.env.observation import (
     build_observation,
@@ -31,7 +32,6 @@ from dualgraph.physics.objective import DEFAULT_WEIGHTS, LAMBDA2_TOL, algebraic_
 from dualgraph.physics.scenario import Scenario, load_scenario
 from dualgraph.physics.timeline import Timeline, allocate_and_apply, hold
 
-ENV_ID = "dualgraph/UAVTaskAllocation-v0"
 ScenarioLike = Scenario | Mapping | str | os.PathLike
 
 
@@ -389,6 +389,7 @@ def _float_range(v: float | Sequence[float], name: str) -> tuple[float, float]:
 
 
 def register() -> None:
-    """Register :data:`ENV_ID` with gymnasium; a no-op when already registered (called on import)."""
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="dualgraph.env.environment:UAVTaskAllocationEnv")
+    """Register :data:`~dualgraph.ENV_ID` with gymnasium; a no-op when already registered (called on import).
+    The id, the entry point and the rule live in :mod:`dualgraph` (which registers without importing the
+    env)."""
+    _register_env(gymnasium)

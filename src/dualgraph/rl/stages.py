@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -167,7 +167,9 @@ class Trainer:
         return tqdm(total=total, desc=desc, disable=not self.progress, leave=True)
 
     def _set_modes(self, topology: str, split: str) -> None:
-        self.policy.config.topology, self.policy.config.split = topology, split
+        """The head modes of the next stage: the policy gets a copy of its config with them (the config
+        object the trainer was given, and any earlier copy, stay as they are)."""
+        self.policy.config = replace(self.policy.config, topology=topology, split=split)
 
     def _log_prefixed(self, prefix: str):
         return lambda tag, v, step: self.log(f"{prefix}/{tag}", v, step)

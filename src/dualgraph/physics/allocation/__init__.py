@@ -33,6 +33,7 @@ import numpy as np
 
 from dualgraph.physics.allocation import arrays
 from dualgraph.physics.allocation.arrays import (
+    ALLOCATORS,
     DEFAULT_EPS,
     METHODS,
     AllocationArrays,
@@ -48,6 +49,7 @@ if TYPE_CHECKING:
     from dualgraph.physics.scenario import Scenario
 
 __all__ = [
+    "ALLOCATORS",
     "DEFAULT_EPS",
     "METHODS",
     "Allocation",

@@ -18,7 +18,8 @@ if TYPE_CHECKING:
     pass
 
 
-METHODS = ("kkt", "exact", "sca")
+ALLOCATORS = ("kkt", "exact", "sca")  # the allocation methods, by name (the one list: CLI choices, checks)
+METHODS = ALLOCATORS  # the older name
 
 
 DEFAULT_EPS = 1e-12
@@ -81,8 +82,8 @@ def _finalize(b, g, loads, sg: Segments, n0: float, r_min: float, eps: float, p_
 
 
 def _check_options(method: str, options: dict[str, Any]) -> None:
-    if method not in METHODS:
-        raise ValueError(f"method: must be one of {METHODS}, got {method!r}")
+    if method not in ALLOCATORS:
+        raise ValueError(f"method: must be one of {ALLOCATORS}, got {method!r}")
     if set(options) - _OPTIONS[method]:
         raise ValueError(
             f"options {sorted(set(options) - _OPTIONS[method])} not accepted by method {method!r}"
