@@ -18,7 +18,8 @@ import numpy as np
 
 from dualgraph.baselines import Method, make_method
 from dualgraph.evaluation import aggregate, eval_seeds, evaluate, paired
-from dualgraph.nn.method import PolicyMethod, load_policy
+from dualgraph.nn.method import PolicyMethod
+from dualgraph.nn.policy import DualGraphPolicy
 from dualgraph.physics.decision import Decision
 from dualgraph.physics.scenario import Scenario, TaskCol, UavCol
 from dualgraph.physics.timeline import Timeline
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> str:
     methods = {
         "balanced": BalancedFastest(),
         "heft": make_method("heft"),
-        "policy": PolicyMethod(load_policy(CHECKPOINT)),
+        "policy": PolicyMethod(DualGraphPolicy.from_checkpoint(CHECKPOINT)),
     }
     records = evaluate(methods, seeds=eval_seeds(args.seeds), n_uavs=5, n_tasks=args.n_tasks, complexity=0.5)
     lines = [f"{'method':<10}{'makespan (s)':>20}{'completed tasks':>20}"]

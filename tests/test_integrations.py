@@ -136,9 +136,9 @@ def test_flat_env_runs_an_episode_as_the_dict_env_does():
 # ---------------------------------------------------------------------------------------------- vector envs
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_act_env_takes_a_vector_envs_observation_and_its_action_steps_it(mode):
-    from dualgraph.nn.method import load_policy
+    from dualgraph.nn.policy import DualGraphPolicy
 
-    policy = load_policy(ROOT / "checkpoints" / "default.pt")
+    policy = DualGraphPolicy.from_checkpoint(ROOT / "checkpoints" / "default.pt")
     envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode=mode, **SMALL)
     try:
         obs, _ = envs.reset(seed=0)

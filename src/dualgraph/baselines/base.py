@@ -1,5 +1,6 @@
-"""The one interface of all decision methods, :class:`Method`, and the partial-decision helpers shared by
-the list-scheduling baselines (see :mod:`dualgraph.baselines`)."""
+"""The partial-decision helpers shared by the list-scheduling baselines (see :mod:`dualgraph.baselines`).
+The interface of all decision methods, :class:`~dualgraph.baselines.method.Method`, lives in
+:mod:`dualgraph.baselines.method` (re-exported here for older imports)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from dualgraph.baselines.method import Method  # noqa: F401  (re-export: older imports)
 from dualgraph.baselines.rules import (
     Pairs,
     Row,
@@ -367,71 +369,3 @@ def _decision(topo: Pairs, rows: list[list[Row]], assign: Sequence[int]) -> Deci
 def _state(scenario: Scenario, timeline: Timeline | None) -> tuple[Timeline, list[int], list[int]]:
     base = timeline if timeline is not None else Timeline(scenario)
     return base, list(base.unstarted), [int(i) for i in base.assign]
-
-
-# ---------------------------------------------------------------------------------------------- methods
-class Method:
-    """The interface of every decision method (baselines, the policy's ``PolicyMethod``, your own): a
-    ``name``, ``decide(scenario, timeline)`` and ``reset(seed)``, plus the env adapters ``act`` and
-    ``__call__``.
-
-    :func:`dualgraph.evaluation.evaluate` and :func:`~dualgraph.evaluation.run_episode` need only ``decide``:
-    any object with it works (duck typing); without ``reset`` nothing is re-seeded, without ``name`` the
-    record's label is the class name (or the key of the ``{label: method}`` dict given to ``evaluate``).
-    Subclassing :class:`Method` gives the defaults and ``act(env)``. A minimal method (every task on the
-    UAV with the fastest CPU, no links, local computing)::
-
-        from dualgraph.baselines import Method
-        from dualgraph.physics.decision import Decision
-        from dualgraph.physics.scenario import UavCol
-
-        class FastestCpu(Method):
-            name = "fastest_cpu"
-
-            def decide(self, scenario, timeline=None):
-                best = int(scenario.uav_array[:, UavCol.CPU_FREQ].argmax())
-                pending = range(scenario.n_tasks) if timeline is None else timeline.unstarted
-                assign = [best] * scenario.n_tasks if timeline is None else list(timeline.assign)
-                for m in pending:
-                    assign[m] = best
-                return Decision(tuple(assign), (), tuple(((i, 1.0),) for i in assign))
-
-    (``examples/custom_method.py`` runs such a method against HEFT and the shipped policy.)
-    """
-
-    name = "method"
-
-    def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
-        """The decision (assignment Y, topology A, split X) for ``scenario`` at the state of ``timeline``.
-
-        Args:
-            scenario: the instance (tasks, UAVs, candidate links: :class:`~dualgraph.physics.Scenario`).
-            timeline: ``None`` at t = 0 (nothing started); otherwise the env's live
-                :class:`~dualgraph.physics.timeline.Timeline` at the decision epoch ``timeline.now``: decide
-                the pending tasks ``timeline.unstarted`` from its state (UAV positions ``timeline.pos``,
-                sensing / compute availability ``timeline.omega_sen`` / ``omega_cmp``, known ``ready`` /
-                ``finish`` times). Read it, never change it (fork it with ``timeline.fork()`` to simulate).
-
-        Returns:
-            A :class:`~dualgraph.physics.decision.Decision` over all M tasks: ``assign[m]`` a UAV index,
-            ``topology`` a tuple of candidate pairs ``(i, j)``, ``split[m]`` a tuple of ``(uav, fraction)``
-            pairs summing to 1 within ``{assign[m]} ∪ neighbours(assign[m])``. Rows of started tasks must
-            copy ``timeline.assign[m]`` (their split rows are ignored but must validate under the new
-            topology; a local row ``((assign[m], 1.0),)`` always does).
-        """
-        raise NotImplementedError
-
-    def reset(self, seed: int | None = None) -> None:
-        """Called by the evaluation before each episode with the scenario's seed; re-seeds randomised
-        methods (the default does nothing)."""
-
-    def act(self, env: Any) -> dict:
-        """The env action for the current epoch of ``env`` (a ``dualgraph/UAVTaskAllocation-v0`` env)."""
-        u = env.unwrapped
-        return u.decision_to_action(self.decide(u.scenario, u.timeline))
-
-    def __call__(self, obs: Any, env: Any) -> dict:
-        return self.act(env)
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(name={self.name!r})"

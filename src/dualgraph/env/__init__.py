@@ -11,9 +11,9 @@ scalars: :data:`STEP_INFO_KEYS`); libraries that want flat spaces (Stable-Baseli
 
 from __future__ import annotations
 
+from dualgraph import ENV_ID
 from dualgraph.env.config import EnvConfig
 from dualgraph.env.environment import (
-    ENV_ID,
     FINAL_INFO_KEYS,
     RESET_INFO_KEYS,
     STEP_INFO_KEYS,
