@@ -77,13 +77,16 @@ GROUPS = {
     },
     "completion": {
         "title": "Task completion performance (Fig. figCompletionPerformance)",
-        "text": "Makespan and completed tasks vs the number of tasks M (C = 0.5) and vs the task-graph "
-        "complexity (M = 6) for every method (bands: 95 % CI over episodes, test scenarios x training "
-        "seeds); below, the paired differences to HEFT (mean +- 95 % CI per cell) of the methods within "
-        "25 % of it. Then decision time per method and the paired gap to the oracle (M <= 6; methods more "
-        "than 25 % behind it are left out and named).",
+        "text": "Makespan vs the number of tasks M (C = 0.5) and vs the task-graph complexity (M = 6), and "
+        "completed tasks vs the complexity, for the main methods (bands: 95 % CI over episodes, test "
+        "scenarios x training seeds); below, their paired differences to HEFT (mean +- 95 % CI per cell). "
+        "Then the same four panels (with completed tasks vs M) for the ablations and for the simple "
+        "baselines, decision time and the paired gap to the oracle of the main methods, and the table of "
+        "every method.",
         "cells": [
             "display(plotting.fig_completion(EXP))",
+            "display(plotting.fig_completion_group(EXP, 'ablations'))",
+            "display(plotting.fig_completion_group(EXP, 'baselines'))",
             "display(plotting.fig_decision_time(EXP))",
             "fig = plotting.fig_oracle_gap(EXP)\nif fig is not None:\n    display(fig)",
             "display(Markdown((EXP / 'table.md').read_text()))",
@@ -150,7 +153,7 @@ def build(name: str, spec: dict) -> nbformat.NotebookNode:
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}
     cmd = spec.get("command", f"python scripts/benchmark.py -m experiment={name} hydra/launcher=joblib")
-    where = "README" if "command" in spec else "see docs/results_section.md"
+    where = "docs/application.md" if "command" in spec else "see docs/experiments.md"
     head = f"# {spec['title']}\n\n{spec['text']}\n\nResults come from `{cmd}` ({where});"
     head += " this notebook only reads them. Re-run and save every notebook with `make notebooks`; the"
     head += " figures alone (`figures/`) with `make figures`."

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -251,11 +252,15 @@ def test_aggregate_merges_jobs(results, tmp_path):
 def test_plot_writes_png_and_pdf(results, tmp_path):
     from dualgraph.experiments.plotting import FIGURES
 
+    res = tmp_path / "results"
+    shutil.copytree(results, res)
+    (res / "sim3d").mkdir()  # the 3-D experiment writes its own summary (scripts/sim3d.py): the committed one
+    shutil.copy(ROOT / "results" / "sim3d" / "summary.csv", res / "sim3d" / "summary.csv")
     cmd = [
         sys.executable,
         str(ROOT / "scripts" / "plot.py"),
         "--results",
-        str(results),
+        str(res),
         "--figures",
         str(tmp_path),
     ]

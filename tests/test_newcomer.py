@@ -129,24 +129,18 @@ def test_act_env_is_the_greedy_act_and_forward(policy):
 
 
 def readme_snippet() -> str:
-    """The first Python block of the README's "Using it" section."""
+    """The first Python block of the README's "Using it" section (a doctest: ``tests/test_docs.py`` runs it
+    and compares what it prints with the README)."""
     text = (ROOT / "README.md").read_text()
     part = text[text.index("## Using it") :]
     return part[part.index("```python\n") + 10 : part.index("```\n", part.index("```python\n") + 10)]
 
 
-def test_readme_snippet_runs_and_prints(tmp_path):
+def test_readme_snippet_shows_the_loop():
     code = readme_snippet()
-    loop = ("obs, info = env.reset(seed=0)", "env.step(policy.act_env(obs))", "import gymnasium as gym  ")
+    loop = ("obs, info = env.reset(seed=0)", "env.step(policy.act_env(obs))", ">>> import gymnasium as gym  ")
     assert all(line in code for line in loop)
     assert "import dualgraph.env" not in code  # `import dualgraph` is enough for gym.make
-    script = tmp_path / "snippet.py"
-    script.write_text(code.replace("eval_seeds(20)", "eval_seeds(1)"))  # 3 episodes per method, not 60
-    p = run([sys.executable, str(script)], timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
-    out = p.stdout.splitlines()
-    assert out[0].startswith("mean split: makespan ") and out[1].startswith("episode (policy, env seed 0): ")
-    assert [ln.split(":")[0].strip() for ln in out[2:]] == ["policy", "greedy"]
 
 
 # ---------------------------------------------------------------------------------------------- threads
@@ -360,12 +354,14 @@ def test_completion_figure_draws_new_labels_and_paired_panels(fake_completion):
 
     fig = plotting.fig_completion(fake_completion)
     axes = fig.get_axes()
-    assert len(axes) == 8
+    assert len(axes) == 6
     top = {t.get_text() for t in fig.legends[0].get_texts()}
-    assert {"HEFT", "Proposed", "Proposed (recipe B)", "Random"} <= top
-    diff = set(axes[4].get_legend_handles_labels()[1])
-    assert diff == {"Proposed", "Proposed (recipe B)"}  # Random is far behind: left out and named
-    assert "Random" in fig.subfigs[1]._suptitle.get_text()
+    assert top == {"HEFT", "Proposed", "Proposed (recipe B)"}  # the main group and a label no group knows
+    assert "Random" in fig.subfigs[0]._suptitle.get_text()  # in the baselines group: named as not drawn
+    diff = set(axes[3].get_legend_handles_labels()[1])
+    assert diff == {"Proposed", "Proposed (recipe B)"}
+    appendix = plotting.fig_completion_group(fake_completion, "baselines")
+    assert {t.get_text() for t in appendix.legends[0].get_texts()} == {"HEFT", "Random"}
     kept, out = plotting.split_by_gap(plotting._rows(fake_completion / "episodes.csv"), "HEFT")
     assert kept == ["Proposed", "Proposed (recipe B)"] and out == ["Random"]
     rows = plotting.paired_rows(plotting._rows(fake_completion / "episodes.csv"), "HEFT", kept, ("makespan",))

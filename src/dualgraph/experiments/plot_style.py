@@ -8,29 +8,53 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from dualgraph.experiments.merging import read_rows
 
-COLORS = {
-    "Proposed": "#d62728",
-    "No Split": "#1f77b4",
-    "Mean Split": "#2ca02c",
-    "GNN PPO": "#9467bd",
-    "GNN": "#9467bd",
-    "MLP PPO": "#8c564b",
-    "MLP": "#8c564b",
-    "No reconfiguration": "#ff7f0e",
-    "Greedy": "#17becf",
-    "Nearest": "#7f7f7f",
-    "Resource priority": "#bcbd22",
-    "Random": "#e377c2",
-    "HEFT": "#393b79",
-    "Oracle": "#000000",
-    "Proposed (paper recipe)": "#f4a6a6",  # the paper recipe's policy: a light red beside Proposed
-    "Oracle (Greedy rule)": "#969696",
+STYLES: dict[str, tuple[str, str, str]] = {
+    # label: (colour, marker, line style); one entry per method, the same in every figure and panel
+    "Proposed": ("#d62728", "o", "-"),  # red
+    "Proposed (paper recipe)": ("#ff7f0e", "s", "-"),  # orange
+    "Oracle": ("#000000", "*", "-"),  # black
+    "HEFT": ("#1f77b4", "^", "-"),  # blue
+    "Greedy": ("#2ca02c", "D", "-"),  # green
+    "GNN PPO": ("#9467bd", "v", "-"),  # purple
+    "No Split": ("#8c564b", "X", "-"),  # brown
+    "Mean Split": ("#17becf", "P", "-"),  # cyan
+    "MLP PPO": ("#e377c2", "<", "-"),  # pink
+    "No reconfiguration": ("#bcbd22", ">", "-"),  # olive
+    "Nearest": ("#7f7f7f", "h", "-"),  # grey
+    "Resource priority": ("#8c6d31", "p", "-"),  # dark gold
+    "Random": ("#843c39", "d", ":"),  # dark red, dotted
+    "Oracle (Greedy rule)": ("#000000", "*", "--"),  # black, dashed
 }
+"""The one style map of the method labels: colour, marker and line style. Colours are distinct within every
+method group of :data:`METHOD_GROUPS`; the two oracles share black and differ by line style."""
+STYLES["GNN"] = STYLES["GNN PPO"]  # the predictors of the prediction-accuracy figure
+STYLES["MLP"] = STYLES["MLP PPO"]
+COLORS = {k: v[0] for k, v in STYLES.items()}
+"""Colour per method label (from :data:`STYLES`)."""
+
+MAIN_METHODS = ("Oracle", "Proposed", "Proposed (paper recipe)", "HEFT", "Greedy", "GNN PPO")
+"""The methods of the main figures (at most six per panel); the others are drawn in the appendix figures."""
+
+METHOD_GROUPS: dict[str, tuple[str, ...]] = {
+    "main": MAIN_METHODS,
+    "ablations": (
+        "Proposed (paper recipe)",
+        "No Split",
+        "Mean Split",
+        "GNN PPO",
+        "MLP PPO",
+        "No reconfiguration",
+    ),  # fmt: skip
+    "baselines": ("HEFT", "Greedy", "Nearest", "Resource priority", "Random", "Oracle (Greedy rule)"),
+}
+"""Method groups of at most six labels: the main figures and the two appendix figures (every method of the
+completion experiment is in at least one group)."""
 
 
 ROUND_COLORS = ("#c6dbef", "#9ecae1", "#6baed6", "#3182bd", "#d62728", "#08306b")
@@ -58,26 +82,34 @@ def _close(a: Any, b: float) -> bool:
     return isinstance(a, (int, float)) and math.isclose(float(a), b, abs_tol=1e-9)
 
 
-EXTRA_COLORS = ("#e6550d", "#31a354", "#756bb1", "#636363", "#fd8d3c", "#74c476", "#9e9ac8", "#de9ed6")
-"""Colours of method labels not in :data:`COLORS` (a new result row), handed out in order of first use."""
-_ASSIGNED: dict[str, str] = {}
+EXTRA_STYLES = (
+    ("#e6550d", "o", "--"), ("#31a354", "s", "--"), ("#756bb1", "^", "--"), ("#636363", "D", "--"),
+    ("#3182bd", "v", "--"), ("#de2d26", "P", "--"), ("#9e9ac8", "X", "--"), ("#bd9e39", "h", "--"),
+)  # fmt: skip
+"""Styles of method labels not in :data:`STYLES` (a new result row), handed out in order of first use."""
+_ASSIGNED: dict[str, tuple[str, str, str]] = {}
 
 
-def _color(label: str, i: int = 0) -> str:
-    """The colour of a method label: :data:`COLORS`, else the next free :data:`EXTRA_COLORS` entry on first
-    use, kept for that label afterwards (so every panel and figure draws a new label alike). ``i`` is
-    unused (kept for callers)."""
-    if label in COLORS:
-        return COLORS[label]
+def style(label: str) -> tuple[str, str, str]:
+    """``(colour, marker, line style)`` of a method label: :data:`STYLES`, else the next free
+    :data:`EXTRA_STYLES` entry on first use, kept for that label afterwards (so every panel and figure draws a
+    new label alike)."""
+    if label in STYLES:
+        return STYLES[label]
     if label not in _ASSIGNED:
-        _ASSIGNED[label] = EXTRA_COLORS[len(_ASSIGNED) % len(EXTRA_COLORS)]
+        _ASSIGNED[label] = EXTRA_STYLES[len(_ASSIGNED) % len(EXTRA_STYLES)]
     return _ASSIGNED[label]
 
 
-def band(ax: Axes, x, mean, lo, hi, label: str, color: str, marker: str | None = "o") -> None:
+def _color(label: str, i: int = 0) -> str:
+    """The colour of a method label (:func:`style`). ``i`` is unused (kept for callers)."""
+    return style(label)[0]
+
+
+def band(ax: Axes, x, mean, lo, hi, label: str, color: str, marker: str | None = "o", ls: str = "-") -> None:
     """A line with a shaded band ``[lo, hi]`` (no band where the CI is undefined)."""
     x, mean, lo, hi = (np.asarray(v, dtype=float) for v in (x, mean, lo, hi))
-    ax.plot(x, mean, marker=marker, ms=4, lw=1.5, label=label, color=color)
+    ax.plot(x, mean, marker=marker, ms=5, lw=1.5, ls=ls, label=label, color=color)
     ok = np.isfinite(lo) & np.isfinite(hi)
     if ok.any():
         ax.fill_between(x[ok], lo[ok], hi[ok], color=color, alpha=0.18, lw=0)
@@ -106,29 +138,49 @@ def _panel(
     scale: float = 1.0,
     order: Sequence[str] = (),
     index_colors: bool = False,
+    only: Sequence[str] | None = None,
 ) -> None:
-    """One panel of ``metric`` vs ``x`` per method (``order`` first, then any other label, sorted); colours
-    by method label (:func:`_color`), or ``C0, C1, ...`` by position when ``index_colors``."""
+    """One panel of ``metric`` vs ``x`` per method (``order`` first, then any other label, sorted; only the
+    labels in ``only`` when given); styles by method label (:func:`style`), or, when ``index_colors``, by
+    position along a sequential colour map (for ordered non-method series such as complexities)."""
     data = series(rows, x, metric, where)
     names = [n for n in order if n in data] + sorted(n for n in data if n not in order)
+    if only is not None:
+        names = [n for n in names if n in only]
     for i, name in enumerate(names):
         xs, m, lo, hi = data[name]
-        color = f"C{i % 10}" if index_colors else _color(name, i)
-        band(ax, xs, m * scale, lo * scale, hi * scale, name, color)
+        if index_colors:
+            color = colormaps["viridis"](0.05 + 0.8 * i / max(len(names) - 1, 1))
+            band(ax, xs, m * scale, lo * scale, hi * scale, name, color)
+        else:
+            color, marker, ls = style(name)
+            band(ax, xs, m * scale, lo * scale, hi * scale, name, color, marker, ls)
     ax.set_xlabel(LABELS[x])
     ax.set_ylabel(LABELS.get(metric, metric))
     ax.set_title(title)
     ax.grid(alpha=0.3)
 
 
-def _legend(fig: Figure, ax: Axes, ncol: int = 6) -> None:
-    """One legend for the figure, below the panels."""
-    h, lab = ax.get_legend_handles_labels()
+def _handles(axes: Iterable[Axes]) -> tuple[list[Any], list[str]]:
+    """The legend entries of several panels, each label once, in order of first appearance."""
+    seen: dict[str, Any] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    return list(seen.values()), list(seen)
+
+
+def _legend(fig: Figure, axes: Axes | Iterable[Axes], ncol: int = 6, where: str = "lower center") -> None:
+    """One legend for the figure, outside the panels (constrained layout makes room for it, so it covers
+    no axis): below them by default, ``where="right center"`` beside them."""
+    h, lab = _handles([axes] if isinstance(axes, Axes) else axes)
     if h:
-        fig.legend(h, lab, loc="lower center", ncol=min(ncol, len(h)), frameon=False, fontsize=8)
+        ncol = 1 if where.startswith("right") else min(ncol, len(h))
+        fig.legend(h, lab, loc=f"outside {where}", ncol=ncol, frameon=False, fontsize=8)
 
 
 def _ax_legend(ax: Axes, **kw: Any) -> None:
+    """A legend inside one panel (for figures whose figure legend would be ambiguous)."""
     if ax.get_legend_handles_labels()[0]:
         ax.legend(**kw)
 

@@ -6,13 +6,17 @@ None when its results are missing; figures are built without pyplot (rendered by
 Bands are 95 % confidence intervals over episodes (test scenarios x training seeds); paired differences are
 per test scenario, each side averaged over its training seeds first (:func:`dualgraph.evaluation.paired`).
 Training curves have no band: a thick median over training seeds and one thin line per seed. Method labels
-come from the results (a new label is drawn too, after those of :data:`METHOD_ORDER`).
+come from the results (a new label is drawn too, after those of :data:`METHOD_ORDER`). A panel draws at most
+six methods, one group of :data:`~dualgraph.experiments.plot_style.METHOD_GROUPS` (plus any label no group
+knows); every method keeps its colour, marker and line style
+(:data:`~dualgraph.experiments.plot_style.STYLES`) in every figure, and legends sit outside the panels.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import textwrap
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,9 +30,9 @@ from dualgraph.evaluation import mean_ci, paired
 from dualgraph.experiments.merging import merge_experiment
 from dualgraph.experiments.plot_style import (
     LABELS,
+    METHOD_GROUPS,
     METHOD_ORDER,
     ROUND_COLORS,
-    _ax_legend,
     _close,
     _color,
     _legend,
@@ -36,6 +40,7 @@ from dualgraph.experiments.plot_style import (
     _rows,
     band,
     series,
+    style,
 )
 
 
@@ -92,6 +97,28 @@ def median_curves(rows: Iterable[Mapping[str, Any]], metric: str = "reward", win
     return out
 
 
+def _side_legend(ax: Axes, fontsize: float = 8) -> None:
+    """A panel's own legend, beside it on the right (constrained layout makes room: it covers no axis)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False,
+                  fontsize=fontsize)  # fmt: skip
+
+
+def members(names: Iterable[str], group: str | Sequence[str]) -> list[str]:
+    """The labels of ``names`` to draw for a method group (a key of :data:`METHOD_GROUPS` or the labels
+    themselves): those in the group, then, for the ``"main"`` group, any label no group knows (a new result
+    row), in :data:`METHOD_ORDER` order."""
+    wanted = METHOD_GROUPS[group] if isinstance(group, str) else tuple(group)
+    known = {n for g in METHOD_GROUPS.values() for n in g}
+    names = set(names)
+    new = sorted(n for n in names if n not in known) if group == "main" else []
+    return (
+        [n for n in METHOD_ORDER if n in names and n in wanted]
+        + sorted(n for n in names if n in wanted and n not in METHOD_ORDER)
+        + [n for n in new if n not in wanted]
+    )
+
+
 def _round_label(r: Mapping[str, Any]) -> str:
     base = f"R = {r['rounds']}" if r.get("rounds", "") != "" else str(r["label"])
     return base if str(r["label"]).startswith("R = ") else f"{base} ({r['label']})"
@@ -104,7 +131,7 @@ def fig_reward_convergence(exp_dir: str | Path, window: int = 10) -> Figure | No
     rows = _rows(Path(exp_dir) / "curves.csv")
     if not rows:
         return None
-    fig = Figure(figsize=(11, 4.6), layout="constrained")
+    fig = Figure(figsize=(14, 4.6), layout="constrained")
     axes = fig.subplots(1, 2)
     boundary = [r["step"] for r in rows if r["stage"] == "assign_rl"]
     n_seeds = 0
@@ -134,11 +161,17 @@ def fig_reward_convergence(exp_dir: str | Path, window: int = 10) -> Figure | No
             )
         ax.set_xlabel(LABELS["step"])
         ax.set_ylabel(LABELS["reward"])
-        ax.set_title(f"{title} (moving average of {window} updates)")
+        ax.set_title(title)
         ax.grid(alpha=0.3)
-        _ax_legend(ax, fontsize=8)
+        _side_legend(ax)
     key = [
-        Line2D([], [], color="0.2", lw=2.0, label="thick: median over the training seeds"),
+        Line2D(
+            [],
+            [],
+            color="0.2",
+            lw=2.0,
+            label=f"thick: median over the training seeds (moving average of {window} updates)",
+        ),  # fmt: skip
         Line2D([], [], color="0.2", lw=0.6, alpha=0.6, label="thin: one training seed"),
     ]
     fig.legend(handles=key, loc="outside lower center", ncol=2, frameon=False, fontsize=8)
@@ -198,42 +231,62 @@ def _dodged(ax: Axes, rows, x: str, metric: str, where, names: Sequence[str], wi
     for k, name in enumerate(names):
         xs, m, lo, hi = data[name]
         dx = (k - (len(names) - 1) / 2) * width / max(len(names), 1)
-        ax.errorbar(xs + dx, m, yerr=(m - lo, hi - m), fmt="o-", ms=3, lw=0.9, elinewidth=1.0, capsize=1.5,
-                    color=_color(name), label=name)  # fmt: skip
+        color, marker, ls = style(name)
+        ax.errorbar(xs + dx, m, yerr=(m - lo, hi - m), marker=marker, ls=ls, ms=4, lw=0.9, elinewidth=1.0,
+                    capsize=1.5, color=color, label=name)  # fmt: skip
 
 
-def fig_completion(exp_dir: str | Path, ref: str = "HEFT") -> Figure | None:
-    """Fig. figCompletionPerformance: makespan and completed tasks vs M (C = 0.5) and vs C (M = 6), every
-    method; below, when the episodes and ``ref`` are there, the paired differences to ``ref`` (mean ± 95 %
-    CI over the cell's test scenarios) of the methods within :data:`STRONG_WITHIN` of it."""
+def _not_drawn(names: Iterable[str], drawn: Iterable[str], width: int = 120) -> str:
+    """``"not drawn here: A, B"`` for the labels of ``names`` missing from ``drawn`` (empty when none),
+    wrapped at ``width`` characters."""
+    rest = [n for n in METHOD_ORDER if n in set(names) - set(drawn)]
+    rest += sorted(set(names) - set(drawn) - set(rest))
+    text = f"not drawn here (appendix figures, results tables): {', '.join(rest)}" if rest else ""
+    return "\n".join(textwrap.wrap(text, width)) if text else ""
+
+
+def fig_completion(
+    exp_dir: str | Path, ref: str = "HEFT", group: str | Sequence[str] = "main"
+) -> Figure | None:
+    """Fig. figCompletionPerformance for the main methods
+    (:data:`~dualgraph.experiments.plot_style.MAIN_METHODS` and any new label): (a) makespan vs M (C = 0.5),
+    (b) makespan and (c) completed tasks vs C (M = 6); below, when the episodes and ``ref`` are there, the
+    paired differences to ``ref`` (mean ± 95 % CI over the cell's test scenarios) of the drawn methods within
+    :data:`STRONG_WITHIN` of it. Completed tasks vs M is in the appendix figures
+    (:func:`fig_completion_group`):
+    at C = 0.5 the main methods differ there by at most 0.05 tasks. The other methods are named in the title.
+    """
     d = Path(exp_dir)
     rows = _rows(d / "summary.csv")
     if not rows:
         return None
     episodes = _rows(d / "episodes.csv") or []
     has_ref = any(r["method"] == ref for r in episodes)
-    fig = Figure(figsize=(14, 9.0 if has_ref else 4.4), layout="constrained")
+    names = members({str(r["method"]) for r in rows}, group)
+    fig = Figure(figsize=(13, 8.4 if has_ref else 4.4), layout="constrained")
     subs = fig.subfigures(2, 1, height_ratios=(1.0, 1.0)) if has_ref else [fig]
-    top = subs[0].subplots(1, 4)
+    top = subs[0].subplots(1, 3)
     c_ref, m_ref = reference_cell(rows)
     vs_m = lambda r: _close(r["complexity"], c_ref) and r["n_uavs"] == 5  # noqa: E731
     vs_c = lambda r: r["n_tasks"] == m_ref and r["n_uavs"] == 5  # noqa: E731
     cm, mm = f"($C_T$ = {c_ref:.2f})", f"(M = {m_ref})"
-    _panel(top[0], rows, "n_tasks", "makespan", vs_m, f"(a) makespan vs M {cm}", order=METHOD_ORDER)
-    _panel(top[1], rows, "n_tasks", "n_success", vs_m, f"(b) completed vs M {cm}", order=METHOD_ORDER)
-    _panel(top[2], rows, "complexity", "makespan", vs_c, f"(c) makespan vs $C_T$ {mm}", order=METHOD_ORDER)
-    _panel(top[3], rows, "complexity", "n_success", vs_c, f"(d) completed vs $C_T$ {mm}", order=METHOD_ORDER)
+    for ax, x, metric, where, title in (
+        (top[0], "n_tasks", "makespan", vs_m, f"(a) makespan vs M {cm}"),
+        (top[1], "complexity", "makespan", vs_c, f"(b) makespan vs $C_T$ {mm}"),
+        (top[2], "complexity", "n_success", vs_c, f"(c) completed vs $C_T$ {mm}"),
+    ):
+        _panel(ax, rows, x, metric, where, title, order=METHOD_ORDER, only=names)
+    rest = _not_drawn({str(r["method"]) for r in rows}, names)
     if has_ref:
-        every = "every method: mean ± 95 % CI over episodes (test scenarios × training seeds)"
-        subs[0].suptitle(every, fontsize=10)
-        kept, out = split_by_gap(episodes, ref)
+        every = "mean ± 95 % CI over episodes (test scenarios × training seeds)"
+        subs[0].suptitle(every + (f"\n{rest}" if rest else ""), fontsize=9)
+        kept, out = split_by_gap([r for r in episodes if str(r["method"]) in names], ref)
         diff = paired_rows(episodes, ref, kept, ("makespan", "n_success"))
-        bottom = subs[1].subplots(1, 4)
+        bottom = subs[1].subplots(1, 3)
         for ax, x, metric, where, title, width in (
-            (bottom[0], "n_tasks", "makespan", vs_m, f"(e) makespan − {ref}'s vs M {cm}", 0.6),
-            (bottom[1], "n_tasks", "n_success", vs_m, f"(f) completed − {ref}'s vs M {cm}", 0.6),
-            (bottom[2], "complexity", "makespan", vs_c, f"(g) makespan − {ref}'s vs $C_T$ {mm}", 0.04),
-            (bottom[3], "complexity", "n_success", vs_c, f"(h) completed − {ref}'s vs $C_T$ {mm}", 0.04),
+            (bottom[0], "n_tasks", "makespan", vs_m, f"(d) makespan − {ref}'s vs M {cm}", 0.6),
+            (bottom[1], "complexity", "makespan", vs_c, f"(e) makespan − {ref}'s vs $C_T$ {mm}", 0.06),
+            (bottom[2], "complexity", "n_success", vs_c, f"(f) completed − {ref}'s vs $C_T$ {mm}", 0.06),
         ):
             _dodged(ax, diff, x, f"d_{metric}", where, kept, width)
             ax.axhline(0.0, color=_color(ref), lw=1.2, ls="--")
@@ -242,12 +295,41 @@ def fig_completion(exp_dir: str | Path, ref: str = "HEFT") -> Figure | None:
             ax.set_ylabel(f"{'Makespan' if metric == 'makespan' else 'Completed'} − {ref}'s, paired"
                           + (" (s)" if metric == "makespan" else ""))  # fmt: skip
             ax.grid(alpha=0.3)
-        note = f"zoom: paired differences to {ref} (dashed) per test scenario, mean ± 95 % CI"
+        note = f"paired differences to {ref} (dashed line) per test scenario, mean ± 95 % CI"
         if out:
             note += f"; left out (makespan > {STRONG_WITHIN:.0%} above {ref}'s overall): {', '.join(out)}"
-        subs[1].suptitle(note, fontsize=10)
-    fig.get_layout_engine().set(rect=(0, 0.05 if has_ref else 0.08, 1, 0.95 if has_ref else 0.92))
-    _legend(fig, top[0])
+        subs[1].suptitle(note, fontsize=9)
+    elif rest:
+        fig.suptitle(rest, fontsize=9)
+    _legend(fig, list(top), ncol=len(names))
+    return fig
+
+
+def fig_completion_group(exp_dir: str | Path, group: str | Sequence[str]) -> Figure | None:
+    """Appendix to Fig. figCompletionPerformance: makespan and completed tasks vs M (C = 0.5) and vs C
+    (M = 6) for one method group of :data:`METHOD_GROUPS` (``"ablations"``, ``"baselines"``)."""
+    rows = _rows(Path(exp_dir) / "summary.csv")
+    if not rows:
+        return None
+    names = members({str(r["method"]) for r in rows}, group)
+    if not names:
+        return None
+    fig = Figure(figsize=(14, 4.4), layout="constrained")
+    axes = fig.subplots(1, 4)
+    c_ref, m_ref = reference_cell(rows)
+    vs_m = lambda r: _close(r["complexity"], c_ref) and r["n_uavs"] == 5  # noqa: E731
+    vs_c = lambda r: r["n_tasks"] == m_ref and r["n_uavs"] == 5  # noqa: E731
+    cm, mm = f"($C_T$ = {c_ref:.2f})", f"(M = {m_ref})"
+    for ax, x, metric, where, title in (
+        (axes[0], "n_tasks", "makespan", vs_m, f"(a) makespan vs M {cm}"),
+        (axes[1], "n_tasks", "n_success", vs_m, f"(b) completed vs M {cm}"),
+        (axes[2], "complexity", "makespan", vs_c, f"(c) makespan vs $C_T$ {mm}"),
+        (axes[3], "complexity", "n_success", vs_c, f"(d) completed vs $C_T$ {mm}"),
+    ):
+        _panel(ax, rows, x, metric, where, title, order=METHOD_ORDER, only=names)
+    label = group if isinstance(group, str) else "selected methods"
+    fig.suptitle(f"{label}: mean ± 95 % CI over episodes (test scenarios × training seeds)", fontsize=9)
+    _legend(fig, list(axes), ncol=len(names))
     return fig
 
 
@@ -259,57 +341,71 @@ def reference_cell(rows: Sequence[Mapping[str, Any]]) -> tuple[float, int]:
     return c_ref, max([int(r["n_tasks"]) for r in rows if r["n_uavs"] == 5] or [6])
 
 
-def fig_decision_time(exp_dir: str | Path) -> Figure | None:
-    """Decision time per method vs M (log scale) at N = 5 and the reference complexity."""
+def fig_decision_time(exp_dir: str | Path, group: str | Sequence[str] = "main") -> Figure | None:
+    """Decision time per method vs M (log scale) at N = 5 and the reference complexity, for one method group
+    (default the main methods; the others are named in the title)."""
     rows = _rows(Path(exp_dir) / "summary.csv")
     if not rows:
         return None
-    fig = Figure(figsize=(6, 4.2), layout="constrained")
+    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.subplots()
     c_ref, _ = reference_cell(rows)
     where = lambda r: _close(r["complexity"], c_ref) and r["n_uavs"] == 5  # noqa: E731
+    names = members({str(r["method"]) for r in rows if where(r)}, group)
     _panel(ax, rows, "n_tasks", "decision_time", where, f"decision time (N = 5, $C_T$ = {c_ref:.2f})", 1e3,
-           METHOD_ORDER)  # fmt: skip
+           METHOD_ORDER, only=names)  # fmt: skip
     ax.set_yscale("log")
-    _ax_legend(ax, fontsize=7, ncol=2)
+    rest = _not_drawn({str(r["method"]) for r in rows if where(r)}, names)
+    if rest:
+        fig.suptitle(_not_drawn({str(r["method"]) for r in rows if where(r)}, names, 80), fontsize=8)
+    _legend(fig, ax, where="right center")
     return fig
 
 
-def fig_oracle_gap(exp_dir: str | Path, within: float = STRONG_WITHIN) -> Figure | None:
-    """Paired gap to the oracle (M <= 6, C = 0.5): relative makespan gap and completed-task difference, for
-    the methods whose mean gap over these cells is at most ``within`` (the others, e.g. Random and No Split,
-    would set the scale; they are named in the title as left out)."""
+def fig_oracle_gap(
+    exp_dir: str | Path, within: float = STRONG_WITHIN, group: str | Sequence[str] = "main"
+) -> Figure | None:
+    """Paired relative makespan gap to the oracle, (a) vs M at C = 0.5 and (b) vs C at the largest M, for
+    the methods of ``group`` whose mean gap over the cells of (a) is at most ``within`` (the others, e.g.
+    Random and No Split, would set the scale; they are named in the title with their gap)."""
     rows = _rows(Path(exp_dir) / "oracle_gap.csv")
     if not rows:
         return None
-    fig = Figure(figsize=(10, 4.6), layout="constrained")
+    fig = Figure(figsize=(11, 4.4), layout="constrained")
     axes = fig.subplots(1, 2)
-    c_ref, _ = reference_cell(rows)
+    c_ref, m_ref = reference_cell(rows)
     sel = [r for r in rows if _close(r["complexity"], c_ref)]
+    by_c = [r for r in rows if r["n_tasks"] == m_ref and r["n_uavs"] == 5]
     labels = {str(r["method"]) for r in sel}
     names = [n for n in METHOD_ORDER if n in labels] + sorted(labels - set(METHOD_ORDER))
     mean_gap = {n: float(np.mean([r["makespan_gap_mean"] for r in sel if r["method"] == n])) for n in names}
-    kept = [n for n in names if mean_gap[n] <= within]
+    drawn = set(members(names, group))
+    kept = [n for n in names if mean_gap[n] <= within and n in drawn]
     out = [n for n in names if n not in kept]
-    for ax, key, scale, ylabel in (
-        (axes[0], "makespan_gap", 100.0, "Makespan gap to the oracle (%)"),
-        (axes[1], "success_diff", 1.0, "Completed tasks minus the oracle's"),
+    for ax, data, x, title in (
+        (axes[0], sel, "n_tasks", f"(a) vs M ($C_T$ = {c_ref:.2f})"),
+        (axes[1], by_c, "complexity", f"(b) vs $C_T$ (M = {m_ref})"),
     ):
-        for i, name in enumerate(kept):
-            pts = sorted((r["n_tasks"], r[f"{key}_mean"], r[f"{key}_ci"]) for r in sel if r["method"] == name)
+        for name in kept:
+            pts = sorted(
+                (r[x], r["makespan_gap_mean"], r["makespan_gap_ci"]) for r in data if r["method"] == name
+            )
+            if not pts:
+                continue
             xs, m, h = (np.array(c, dtype=float) for c in zip(*pts, strict=True))
-            band(ax, xs, m * scale, (m - h) * scale, (m + h) * scale, name, _color(name, i))
+            color, marker, ls = style(name)
+            band(ax, xs, 100 * m, 100 * (m - h), 100 * (m + h), name, color, marker, ls)
         ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_xlabel(LABELS["n_tasks"])
-        ax.set_ylabel(ylabel)
+        ax.set_xlabel(LABELS[x])
+        ax.set_ylabel("Makespan gap to the oracle (%)")
+        ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-    title = f"paired with the oracle per test scenario, mean ± 95 % CI ($C_T$ = {c_ref:.2f})"
+    title = "paired with the oracle per test scenario, mean ± 95 % CI"
     if out:
-        title += f"\nleft out (mean gap > {within:.0%}): " + ", ".join(
-            f"{n} ({100 * mean_gap[n]:.0f} %)" for n in out
-        )
+        gaps = ", ".join(f"{n} ({100 * mean_gap[n]:.0f} %)" for n in out)
+        title += "\n" + "\n".join(textwrap.wrap(f"not drawn (mean gap in (a)): {gaps}", 140))
     fig.suptitle(title, fontsize=9)
-    _ax_legend(axes[0], fontsize=7, ncol=2)
+    _legend(fig, list(axes), where="right center")
     return fig
 
 
@@ -318,7 +414,7 @@ def fig_prediction_accuracy(exp_dir: str | Path) -> Figure | None:
     rows = _rows(Path(exp_dir) / "prediction_summary.csv")
     if not rows:
         return None
-    fig = Figure(figsize=(6, 4.2), layout="constrained")
+    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.subplots()
     where = lambda r: r["epochs"] == "all"  # noqa: E731
     _panel(
@@ -328,9 +424,9 @@ def fig_prediction_accuracy(exp_dir: str | Path) -> Figure | None:
         "accuracy",
         where,
         "completion-time prediction (M = 6)",
-        order=("Proposed", "GNN", "MLP"),
+        order=("Proposed", "Proposed (paper recipe)", "GNN", "MLP"),
     )
-    _ax_legend(ax, fontsize=8)
+    _legend(fig, ax, where="right center")
     return fig
 
 
@@ -354,18 +450,27 @@ def fig_rounds(exp_dir: str | Path) -> Figure | None:
         other = [r for r in data if r["rounds"] != "" and not str(r["method"]).startswith("R = ")]
         byc = [{**r, "method": f"$C_T$ = {float(r['complexity']):.2f}"} for r in paper]
         _panel(ax, byc, "rounds", metric, lambda r: True, title, index_colors=True)
-        for rows_, style, label in (
-            (paper, "k--s", "mean over $C_T$"),
-            (other, "r-^", "default recipe, mean over $C_T$"),
+        for rows_, fmt, label in (
+            (paper, "k--s", "paper recipe, mean over $C_T$"),
+            (other, "-^", "default recipe, mean over $C_T$"),
         ):
             cells: dict[float, list[float]] = {}  # the mean over complexities (cells have equal sizes)
             for r in rows_:
                 cells.setdefault(float(r["rounds"]), []).append(float(r[f"{metric}_mean"]))
             if cells:
                 xs = sorted(cells)
-                ax.plot(xs, [np.mean(cells[x]) for x in xs], style, ms=5, lw=1.5, label=label)
+                color = "k" if fmt.startswith("k") else _color("Proposed")
+                ax.plot(
+                    xs,
+                    [np.mean(cells[x]) for x in xs],
+                    fmt.lstrip("k"),
+                    color=color,
+                    ms=5,
+                    lw=1.5,
+                    label=label,
+                )
         ax.set_xticks(range(1, 7))
-    _ax_legend(axes[0], fontsize=8)
+    _legend(fig, list(axes))
     return fig
 
 
@@ -427,12 +532,20 @@ def fig_task_graph_stats(exp_dir: str | Path) -> Figure | None:
         ax.set_xlabel(LABELS["complexity"])
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-    _ax_legend(axes[0], fontsize=8)
+    _legend(fig, list(axes))
     return fig
 
 
-def fig_generalisation(exp_dir: str | Path) -> Figure | None:
-    """Size generalisation (trained on N = 5, M <= 6): vs M at N = 5 and vs N at M = 6 (C = 0.5)."""
+GENERALISATION_METHODS = ("Proposed", "Proposed (paper recipe)", "HEFT", "Greedy", "Nearest")
+"""The methods of the size-generalisation figure (Random and Resource priority, far behind, would set the
+scale; they are named in its title and are in the results tables)."""
+
+
+def fig_generalisation(
+    exp_dir: str | Path, group: str | Sequence[str] = GENERALISATION_METHODS
+) -> Figure | None:
+    """Size generalisation (trained on N = 5, M <= 6): vs M at N = 5 and vs N at M = 6 (C = 0.5), for the
+    methods of ``group`` (the others named in the title)."""
     rows = _rows(Path(exp_dir) / "summary.csv")
     if not rows:
         return None
@@ -441,23 +554,76 @@ def fig_generalisation(exp_dir: str | Path) -> Figure | None:
     m_ref = min(int(r["n_tasks"]) for r in rows)
     vs_m = lambda r: r["n_uavs"] == 5  # noqa: E731
     vs_n = lambda r: r["n_tasks"] == m_ref  # noqa: E731
-    _panel(axes[0], rows, "n_tasks", "makespan", vs_m, "(a) makespan vs M (N = 5)", order=METHOD_ORDER)
-    _panel(axes[1], rows, "n_tasks", "n_success", vs_m, "(b) completed vs M (N = 5)", order=METHOD_ORDER)
-    _panel(axes[2], rows, "n_uavs", "makespan", vs_n, f"(c) makespan vs N (M = {m_ref})", order=METHOD_ORDER)
-    _panel(
-        axes[3], rows, "n_tasks", "decision_time", vs_m, "(d) decision time vs M (N = 5)", 1e3, METHOD_ORDER
-    )
+    everyone = {str(r["method"]) for r in rows}
+    names = members(everyone, group)
+    for ax, x, metric, where, title, scale in (
+        (axes[0], "n_tasks", "makespan", vs_m, "(a) makespan vs M (N = 5)", 1.0),
+        (axes[1], "n_tasks", "n_success", vs_m, "(b) completed vs M (N = 5)", 1.0),
+        (axes[2], "n_uavs", "makespan", vs_n, f"(c) makespan vs N (M = {m_ref})", 1.0),
+        (axes[3], "n_tasks", "decision_time", vs_m, "(d) decision time vs M (N = 5)", 1e3),
+    ):
+        _panel(ax, rows, x, metric, where, title, scale, METHOD_ORDER, only=names)
     axes[3].set_yscale("log")
     for ax in axes[:2]:
         ax.axvspan(0, 6, color="0.9", zorder=0)  # the training range
-    fig.get_layout_engine().set(rect=(0, 0.08, 1, 0.92))
-    _legend(fig, axes[0])
+    rest = _not_drawn(everyone, names)
+    fig.suptitle("trained on N = 5, M ≤ 6 (grey); mean ± 95 % CI" + (f"\n{rest}" if rest else ""), fontsize=9)
+    _legend(fig, list(axes))
     return fig
+
+
+SIM3D_LABELS = {"proposed": "Proposed", "heft": "HEFT", "greedy": "Greedy"}
+"""Display labels of the 3-D experiment's method names (``results/sim3d/summary.csv``)."""
+
+
+def sim3d_figure(summary: Sequence[Mapping[str, Any]]) -> Figure:
+    """The 3-D application case's figure from the rows of its ``summary.csv`` (per method and complexity):
+    (a) makespan in the 3-D simulation (solid, band: 95 % CI), on the timeline (dashed) and in the 2-D
+    kinematic executor (dotted) vs complexity; (b) the gap simulation − timeline. Method styles are those of
+    every other figure."""
+    rows = [r for r in summary if str(r["complexity"]) != "all"]
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    methods = list(dict.fromkeys(str(r["method"]) for r in rows))
+    for meth in methods:
+        label = SIM3D_LABELS.get(meth, meth)
+        color, marker, _ = style(label)
+        sel = sorted((r for r in rows if str(r["method"]) == meth), key=lambda r: float(r["complexity"]))
+        c = np.array([float(r["complexity"]) for r in sel])
+        keys = ("sim_mean", "sim_ci", "timeline_mean", "kinematic_mean", "gap_mean", "gap_ci")
+        col = {k: np.array([float(r[k]) for r in sel]) for k in keys}
+        sim, ci = col["sim_mean"], col["sim_ci"]
+        band(axes[0], c, sim, sim - ci, sim + ci, label, color, marker)
+        axes[0].plot(c, col["timeline_mean"], marker=marker, ls="--", color=color, ms=4, lw=1.2, mfc="none")
+        axes[0].plot(c, col["kinematic_mean"], ls=":", color=color, lw=1.4)
+        gap, gci = col["gap_mean"], col["gap_ci"]
+        axes[1].errorbar(c, gap, yerr=gci, marker=marker, color=color, capsize=3, ms=5, label=label)
+    axes[0].set(xlabel=LABELS["complexity"], ylabel="Makespan (s)", title="(a) makespan")
+    axes[1].set(xlabel=LABELS["complexity"], ylabel="3-D sim − timeline (s)", title="(b) sim-vs-timeline gap")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    key = [
+        Line2D([], [], color="0.2", ls="-", label="3-D simulation"),
+        Line2D([], [], color="0.2", ls="--", label="timeline"),
+        Line2D([], [], color="0.2", ls=":", label="2-D kinematic executor"),
+    ]
+    h, lab = axes[1].get_legend_handles_labels()
+    fig.legend(h + key, lab + [k.get_label() for k in key], loc="outside lower center", ncol=len(h) + 3,
+               frameon=False, fontsize=8)  # fmt: skip
+    return fig
+
+
+def fig_sim3d(exp_dir: str | Path) -> Figure | None:
+    """Fig. Sim2Real_Res from ``results/sim3d/summary.csv`` (:func:`sim3d_figure`); None when missing."""
+    rows = _rows(Path(exp_dir) / "summary.csv")
+    return sim3d_figure(rows) if rows else None
 
 
 FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
     "reward_convergence": ("reward_convergence", fig_reward_convergence),
     "completion": ("completion", fig_completion),
+    "completion_ablations": ("completion", lambda d: fig_completion_group(d, "ablations")),
+    "completion_baselines": ("completion", lambda d: fig_completion_group(d, "baselines")),
     "decision_time": ("completion", fig_decision_time),
     "oracle_gap": ("completion", fig_oracle_gap),
     "prediction_accuracy": ("prediction_accuracy", fig_prediction_accuracy),
@@ -465,8 +631,13 @@ FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
     "task_graph_examples": ("task_graphs", fig_task_graphs),
     "task_graph_stats": ("task_graphs", fig_task_graph_stats),
     "generalisation": ("generalisation", fig_generalisation),
+    "sim3d_makespan": ("sim3d", fig_sim3d),
 }
 """Figure file name → (experiment directory, figure function)."""
+
+
+UNMERGED = {"sim3d"}
+"""Experiments whose summary is written by their own script (``scripts/sim3d.py``), not merged from jobs."""
 
 
 def save(fig: Figure, figures_dir: str | Path, name: str, dpi: int = 150) -> list[Path]:
@@ -485,7 +656,7 @@ def plot_all(results_dir: str | Path, figures_dir: str | Path, merge: bool = Tru
     results exist into ``figures_dir``. Returns the files written."""
     results = Path(results_dir)
     if merge:
-        for exp in {e for e, _ in FIGURES.values()}:
+        for exp in {e for e, _ in FIGURES.values()} - UNMERGED:
             if (results / exp).is_dir():
                 merge_experiment(results / exp)
     written = []

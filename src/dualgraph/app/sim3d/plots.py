@@ -77,33 +77,8 @@ def plot_gantt_3d(path: str, names: Sequence[str], out: Outcome, ex: Sim3dExecut
 def fig_experiment(summary: Sequence[dict[str, Any]]):
     """Makespan in the 3-D simulation (solid), on the timeline (dashed) and in the 2-D kinematic executor
     (dotted) against complexity per method, and the gap simulation - timeline. ``summary``: rows of
-    ``summary.csv``. Returns the figure."""
-    import matplotlib.pyplot as plt
+    ``summary.csv``. Returns the figure (drawn by :func:`dualgraph.experiments.plotting.sim3d_figure`, the
+    one the figures of ``make figures`` use)."""
+    from dualgraph.experiments.plotting import sim3d_figure
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    methods = list(dict.fromkeys(r["method"] for r in summary))
-    for k, meth in enumerate(methods):
-        rows = sorted((r for r in summary if r["method"] == meth), key=lambda r: float(r["complexity"]))
-        c = [float(r["complexity"]) for r in rows]
-        col = plt.cm.tab10(k)
-        sim, ci = np.array([float(r["sim_mean"]) for r in rows]), np.array([float(r["sim_ci"]) for r in rows])
-        axes[0].plot(c, sim, "o-", color=col, label=f"{meth} (3-D sim)")
-        axes[0].fill_between(c, sim - ci, sim + ci, color=col, alpha=0.15)
-        axes[0].plot(
-            c, [float(r["timeline_mean"]) for r in rows], "x--", color=col, label=f"{meth} (timeline)"
-        )
-        kin = [float(r["kinematic_mean"]) for r in rows]
-        axes[0].plot(c, kin, ":", color=col, lw=1.2, label=f"{meth} (2-D kinematic)")
-        gap, gci = (
-            np.array([float(r["gap_mean"]) for r in rows]),
-            np.array([float(r["gap_ci"]) for r in rows]),
-        )
-        axes[1].errorbar(c, gap, yerr=gci, fmt="o-", color=col, capsize=3, label=meth)
-    axes[0].set(xlabel="task-graph complexity C", ylabel="makespan (s)", title="(a) makespan")
-    axes[1].set(
-        xlabel="task-graph complexity C", ylabel="sim - timeline (s)", title="(b) sim-vs-timeline gap"
-    )
-    axes[0].legend(fontsize=6, ncol=3, loc="upper left")
-    axes[1].legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return sim3d_figure(summary)
