@@ -5,8 +5,9 @@ VENV ?= .venv
 TORCH_SPEC ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+SITE ?= site
 
-.PHONY: venv train test lint bench figures notebooks clean
+.PHONY: venv train test lint docs bench figures notebooks clean
 
 venv: $(STAMP)
 
@@ -24,6 +25,7 @@ test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(VENV)/bin/lint-imports
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --quiet --site-dir $(SITE)
 	$(PY) -m pytest
 
 # Static checks only (no tests): ruff, the import-layer contracts (pyproject [tool.importlinter]) and mypy on
@@ -34,12 +36,18 @@ lint: $(STAMP)
 	$(VENV)/bin/lint-imports
 	$(PY) -m mypy src/dualgraph/physics
 
+# The documentation site (mkdocs.yml, docs/) into $(SITE)/; --strict turns broken links into errors.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir $(SITE)
+
 bench: $(STAMP)
 	$(PY) scripts/bench_core.py
 
-# Redraw figures/*.png|pdf from results/ (merges finished jobs first; never trains or evaluates; ~30 s).
+# Redraw figures/*.png|pdf from results/ and figures/reduced/ from results/reduced/ (merges finished jobs
+# first; never trains or evaluates; ~1 min).
 figures: $(STAMP)
 	MPLBACKEND=Agg $(PY) scripts/plot.py
+	MPLBACKEND=Agg $(PY) scripts/plot.py --results results/reduced --figures figures/reduced
 
 # Rewrite notebooks/*.ipynb from scripts/make_notebooks.py, execute each and save it with its outputs (~1 min).
 notebooks: $(STAMP)
