@@ -24,6 +24,10 @@ from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, objective
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTable
+
+EVALUATORS = ("batch", "python")  # the compiled batch evaluator (default), the Python engine (reference)
+_CHUNK = 1 << 15  # candidates per batch of the exhaustive enumeration
 
 
 # ---------------------------------------------------------------------------------------------- oracle
@@ -62,27 +66,27 @@ class _RateCache:
         self.job = job
         self.cache: dict[tuple[int, tuple[int, ...]], dict[tuple[int, int], float]] = {}
 
+    def transmitter(self, i: int, tasks: tuple[int, ...]) -> dict[tuple[int, int], float]:
+        """The rates of UAV i's out-links when it senses the pending ``tasks``."""
+        key = (i, tasks)
+        r = self.cache.get(key)
+        if r is None:
+            job = self.job
+            sub = list(job.fixed)
+            for m in tasks:
+                sub[m] = i
+            dec = _decision(job.topo, job.rows, sub)
+            full = pending_rates(job.scenario, dec, tasks, job.allocator)
+            r = {lk: v for lk, v in full.items() if lk[0] == i}
+            self.cache[key] = r
+        return r
+
     def rates(self, assign: Sequence[int]) -> dict[tuple[int, int], float]:
         job = self.job
         out: dict[tuple[int, int], float] = {}
         for i in range(job.scenario.n_uavs):
-            key = (i, tuple(m for m in job.pending if assign[m] == i))
-            r = self.cache.get(key)
-            if r is None:
-                sub = list(job.fixed)
-                for m in key[1]:
-                    sub[m] = i
-                dec = _decision(job.topo, job.rows, sub)
-                full = pending_rates(job.scenario, dec, key[1], job.allocator)
-                r = {lk: v for lk, v in full.items() if lk[0] == i}
-                self.cache[key] = r
-            out.update(r)
+            out.update(self.transmitter(i, tuple(m for m in job.pending if assign[m] == i)))
         return out
-
-
-def _play(job: _OracleJob, k: int, cache: _RateCache, est: dict | None = None):
-    """The outcome of the k-th assignment under the job's rule, simulated to the end from its state."""
-    return _play_assign(job, job.assign(k), cache, est)
 
 
 def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est: dict | None = None):
@@ -97,17 +101,82 @@ def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est:
     return tl.outcome()
 
 
-def _oracle_chunk(job: _OracleJob, start: int, stop: int) -> tuple[float, float, int]:
+class _Scorer:
+    """``(-objective, makespan)`` of full assignments of one search state under the job's rule, by the
+    batch evaluator (:mod:`dualgraph.physics.timeline.batch`; rates per transmitter from
+    :class:`~dualgraph.physics.allocation.incremental.TransmitterRates`, or the rate cache of
+    :class:`_RateCache` for the other allocators) or, with ``evaluator="python"``, by the Python engine
+    (:func:`_play_assign`, the reference). Both give the same numbers (tested)."""
+
+    def __init__(self, job: _OracleJob, evaluator: str = "batch"):
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
+        self.job, self.evaluator = job, evaluator
+        self.w = (job.w_success, job.w_time)
+        self.est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
+        if evaluator == "python":
+            self.cache = _RateCache(job)
+            return
+        from dualgraph.physics.allocation.incremental import TransmitterRates
+
+        self.batch = BatchEvaluator(job.scenario, job.base)
+        self.table = RuleTable(job.topo, job.rows)
+        if self.est is None:
+            if job.allocator == "kkt":
+                tr = TransmitterRates(job.scenario, job.topo)
+                self.rr = RuleRates.of_table(tr, self.table, job.pending)
+            else:
+                cache = _RateCache(job)
+                n = job.scenario.n_uavs
+
+                def row(i: int, tasks: tuple[int, ...]) -> np.ndarray:
+                    out = np.zeros(n)
+                    for (_, j), v in cache.transmitter(i, tasks).items():
+                        out[j] = v
+                    return out
+
+                self.rr = RuleRates(row, n, job.pending)
+
+    def scores(self, assigns: np.ndarray, rate_idx: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """``(-objective, makespan)`` per full assignment ``[K, M]``."""
+        if self.evaluator == "python":
+            negobj, span = np.empty(len(assigns)), np.empty(len(assigns))
+            for k, a in enumerate(assigns.tolist()):
+                out = _play_assign(self.job, a, self.cache, self.est)
+                negobj[k], span[k] = -objective(out, *self.w), out.makespan
+            return negobj, span
+        rates = self.est if self.est is not None else self.rr
+        res = self.batch.assignments(self.table, assigns, rates, self.w, rate_idx=rate_idx)
+        return -res.objective, res.makespan
+
+    def enumeration(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(-objective, makespan)`` of the assignments ``k`` in ``[start, stop)`` in the oracle's order."""
+        job = self.job
+        n, p = job.scenario.n_uavs, len(job.pending)
+        negobj, span = np.empty(stop - start), np.empty(stop - start)
+        lut = self.rr.subsets() if self.evaluator == "batch" and self.est is None else None
+        pend = np.asarray(job.pending, dtype=np.int64)
+        for c0 in range(start, stop, _CHUNK):
+            ks = np.arange(c0, min(c0 + _CHUNK, stop), dtype=np.int64)
+            digits = (ks[:, None] // n ** np.arange(p - 1, -1, -1, dtype=np.int64)[None, :]) % n  # [K, P]
+            assigns = np.repeat(np.asarray(job.fixed, dtype=np.int64)[None, :], len(ks), axis=0)
+            assigns[:, pend] = digits
+            idx = None
+            if lut is not None:
+                bits = (1 << np.arange(p, dtype=np.int64))[None, :]
+                idx = np.stack([lut[i, ((digits == i) * bits).sum(axis=1)] for i in range(n)], axis=1)
+            sl = slice(c0 - start, c0 - start + len(ks))
+            negobj[sl], span[sl] = self.scores(assigns, idx)
+        return negobj, span
+
+
+def _oracle_chunk(job: _OracleJob, start: int, stop: int, evaluator: str = "batch") -> tuple[float, ...]:
     """Best ``(-objective, makespan, k)`` over assignments ``k`` in ``[start, stop)``."""
-    est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
-    cache = _RateCache(job)
-    best = (math.inf, math.inf, -1)
-    for k in range(start, stop):
-        out = _play(job, k, cache, est)
-        key = (-objective(out, job.w_success, job.w_time), out.makespan, k)
-        if key < best:
-            best = key
-    return best
+    negobj, span = _Scorer(job, evaluator).enumeration(start, stop)
+    if stop <= start:
+        return (math.inf, math.inf, -1)
+    best = int(np.lexsort((np.arange(stop - start), span, negobj))[0])
+    return (float(negobj[best]), float(span[best]), start + best)
 
 
 class Oracle(Method):
@@ -122,6 +191,8 @@ class Oracle(Method):
             :func:`~dualgraph.physics.timeline.simulate`) or
             ``"estimate"``.
         allocator: the allocator method.
+        evaluator: ``"batch"`` (default: the compiled batch evaluator) or ``"python"`` (the engine, one
+            candidate at a time: the reference); the decision does not depend on it.
     """
 
     name = "oracle"
@@ -135,15 +206,18 @@ class Oracle(Method):
         w_time: float = DEFAULT_WEIGHTS.time,
         rates: str = "allocate",
         allocator: str = "kkt",
+        evaluator: str = "batch",
     ):
         if rates not in RATE_MODES:
             raise ValueError(f"rates: must be one of {RATE_MODES}, got {rates!r}")
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
         if n_jobs < 1:
             raise ValueError(f"n_jobs: must be >= 1, got {n_jobs}")
         self.rule = rule or DecisionRule()
         self.max_tasks, self.n_jobs = max_tasks, n_jobs
         self.w_success, self.w_time = w_success, w_time
-        self.rates, self.allocator = rates, allocator
+        self.rates, self.allocator, self.evaluator = rates, allocator, evaluator
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         if scenario.n_tasks > self.max_tasks:
@@ -154,12 +228,13 @@ class Oracle(Method):
         job = _job(scenario, timeline, self.rule, self.w_success, self.w_time, self.rates, self.allocator)
         total = scenario.n_uavs ** len(job.pending)
         if self.n_jobs == 1 or total < 2 * self.n_jobs:
-            best = _oracle_chunk(job, 0, total)
+            best = _oracle_chunk(job, 0, total, self.evaluator)
         else:
             n_chunks = self.n_jobs  # one rate cache per chunk: few large chunks
             bounds = [total * c // n_chunks for c in range(n_chunks + 1)]
             with ProcessPoolExecutor(max_workers=self.n_jobs) as ex:
-                best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:]))
+                ev = itertools.repeat(self.evaluator)
+                best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:], ev))
         return _decision(job.topo, list(job.rows), job.assign(best[2]))
 
 
@@ -190,22 +265,20 @@ def assignment_values(
     rule: DecisionRule = STRONG_RULE,
     w_success: float = DEFAULT_WEIGHTS.success,
     w_time: float = DEFAULT_WEIGHTS.time,
+    evaluator: str = "batch",
 ) -> tuple[list[int], np.ndarray]:
     """The oracle's assignment and, per task m and UAV i, the best objective over every assignment of the
     pending tasks with ``Y_m = i`` (``Q[m, i]``, NaN on started tasks), under ``rule``.
 
     The same enumeration and ordering as :class:`Oracle` (its argmax is the oracle's decision); the values
-    label the imitation stage (:mod:`dualgraph.rl.imitation`). Shapes: ``Q`` ``[M, N]``.
+    label the imitation stage (:mod:`dualgraph.rl.imitation`). Shapes: ``Q`` ``[M, N]``. ``evaluator``:
+    as :class:`Oracle`'s (same values).
     """
     job = _job(scenario, timeline, rule, w_success, w_time)
     pending = job.pending
     n, p = scenario.n_uavs, len(pending)
-    cache = _RateCache(job)
-    obj = np.empty(n**p)
-    span = np.empty(n**p)
-    for k in range(n**p):
-        out = _play(job, k, cache)
-        obj[k], span[k] = objective(out, w_success, w_time), out.makespan
+    negobj, span = _Scorer(job, evaluator).enumeration(0, n**p)
+    obj = -negobj
     order = np.lexsort((np.arange(n**p), span, -obj))  # the oracle's key: objective, makespan, index
     q = np.full((scenario.n_tasks, n), np.nan)
     table = obj.reshape((n,) * p)
@@ -224,6 +297,7 @@ def local_assignment_values(
     max_sweeps: int = 8,
     refine: int = 1,
     heft_start: bool = True,
+    evaluator: str = "batch",
 ) -> tuple[list[int], np.ndarray, int]:
     """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
     (change one pending task's UAV) from each start, under ``rule``.
@@ -237,7 +311,8 @@ def local_assignment_values(
     (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for
     each (m, i), up to ``refine`` sweeps of the same local search over the other tasks with ``Y_m = i``
     pinned, from the best evaluated assignment with ``Y_m = i``. About
-    ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
+    ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``; each sweep's
+    moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
     """
     from dualgraph.baselines.heft import HEFT
 
@@ -247,15 +322,17 @@ def local_assignment_values(
         raise ValueError(f"refine: must be >= 0, got {refine}")
     job = _job(scenario, timeline, rule, w_success, w_time)
     n = scenario.n_uavs
-    cache = _RateCache(job)
+    scorer = _Scorer(job, evaluator)
     seen: dict[tuple[int, ...], tuple[float, float]] = {}
 
-    def value(a: tuple[int, ...]) -> tuple[float, float]:
-        v = seen.get(a)
-        if v is None:
-            out = _play_assign(job, a, cache)
-            v = seen[a] = (-objective(out, w_success, w_time), out.makespan)
-        return v
+    def values(cands: Sequence[tuple[int, ...]]) -> None:
+        """Score the unseen ``cands`` in one batch; ``seen`` keeps them in the given order (the order one
+        evaluation after the other would insert them)."""
+        new = list(dict.fromkeys(a for a in cands if a not in seen))
+        if new:
+            negobj, span = scorer.scores(np.asarray(new, dtype=np.int64))
+            for a, v in zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True):
+                seen[a] = v
 
     if not starts and not heft_start:
         raise ValueError("starts: give at least one start when heft_start is False")
@@ -278,22 +355,21 @@ def local_assignment_values(
         firsts.append(tuple(a))
 
     def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
-        best = value(cur)
+        values([cur])
+        best = seen[cur]
         for _ in range(sweeps):
+            moves = [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if i != cur[m]]
+            values(moves)
             move = None
-            for m in free:
-                for i in range(n):
-                    if i != cur[m]:
-                        a = cur[:m] + (i,) + cur[m + 1 :]
-                        v = value(a)
-                        if v < best:
-                            best, move = v, a
+            for a in moves:  # the first strictly better than the best so far: best improvement
+                v = seen[a]
+                if v < best:
+                    best, move = v, a
             if move is None:
                 return
             cur = move
-        for m in free:  # the sweep limit stopped it: evaluate every single move around the last point
-            for i in range(n):
-                value(cur[:m] + (i,) + cur[m + 1 :])
+        # the sweep limit stopped it: evaluate every single move around the last point
+        values([cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n)])
 
     def best_with(m: int, i: int) -> tuple[int, ...]:
         return min((kv for kv in seen.items() if kv[0][m] == i), key=lambda kv: kv[1])[0]
@@ -323,7 +399,8 @@ class LocalSearch(Method):
     ``max_sweeps``. About ``sweeps x P (N - 1)`` simulations per decision (tens of ms at N = 5, M = 6).
 
     Args:
-        rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective.
+        rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective;
+        evaluator: as :class:`Oracle`'s.
     """
 
     name = "local_search"
@@ -334,12 +411,17 @@ class LocalSearch(Method):
         max_sweeps: int = 8,
         w_success: float = DEFAULT_WEIGHTS.success,
         w_time: float = DEFAULT_WEIGHTS.time,
+        evaluator: str = "batch",
     ):
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
         self.rule = rule or STRONG_RULE
         self.max_sweeps, self.w_success, self.w_time = max_sweeps, w_success, w_time
+        self.evaluator = evaluator
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         best, _, _ = local_assignment_values(
-            scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0
-        )
+            scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0,
+            evaluator=self.evaluator,
+        )  # fmt: skip
         return self.rule.build(scenario, best)

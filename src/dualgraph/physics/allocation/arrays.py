@@ -60,7 +60,16 @@ def _finalize(b, g, loads, sg: Segments, n0: float, r_min: float, eps: float, p_
     ``p <- P_i p / sum p`` (log space: no overflow) and no residual. Otherwise ``B_res = B_i - sum b`` and
     ``P_res = P_i - sum p`` go to the data links (``D_ij > 0``) by ``w = D_ij g_bar_ij``:
     ``Delta = res w / (sum w + eps)``. Returns final b, p, R, base p, min power and feasibility per segment.
+    The load-independent part is :func:`finalize_base`, the rest :func:`finalize_loads`.
     """
+    p, b_res, p_res, min_power, ok = finalize_base(b, g, sg, n0, r_min, p_floor)
+    b_fin, p_fin, r_fin = finalize_loads(b, p, g, loads, b_res[sg.seg], p_res[sg.seg], sg.seg, sg.n, n0, eps)
+    return b_fin, p_fin, r_fin, p, min_power, ok
+
+
+def finalize_base(b, g, sg: Segments, n0: float, r_min: float, p_floor=None) -> tuple:
+    """The load-independent part of :func:`_finalize`: powers ``p`` per link, residual budgets ``b_res``,
+    ``p_res``, minimum power and feasibility per segment."""
     u = LN2 * r_min / b
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         log_em1 = np.where(u > 30.0, u + np.log1p(-np.exp(-u)), np.log(np.expm1(u)))
@@ -73,11 +82,18 @@ def _finalize(b, g, loads, sg: Segments, n0: float, r_min: float, eps: float, p_
     p = np.where(ok[sg.seg], np.exp(log_p), sg.P[sg.seg] * np.exp(log_p - log_total[sg.seg]))
     b_res = np.where(ok, np.maximum(sg.B - sg.sum(b), 0.0), 0.0)
     p_res = np.where(ok, np.maximum(sg.P - sg.sum(p), 0.0), 0.0)
+    return p, b_res, p_res, np.exp(log_total), ok
+
+
+def finalize_loads(b, p, g, loads, b_res_link, p_res_link, seg, n_seg: int, n0: float, eps: float) -> tuple:
+    """The load-dependent part of :func:`_finalize` on links ``[L]`` in segments ``seg`` (``b_res`` /
+    ``p_res`` given per link): ``w = D g_bar`` on the data links, ``Delta = res w / (sum w + eps)``, the
+    final bandwidths, powers and rates (eq. eqScaCommRate)."""
     w = np.where(loads > 0, loads * g, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        share = np.where(w > 0, w / (sg.sum(w) + eps)[sg.seg], 0.0)
-    b_fin, p_fin = b + b_res[sg.seg] * share, p + p_res[sg.seg] * share
-    return b_fin, p_fin, rate(b_fin, p_fin, g, n0), p, np.exp(log_total), ok
+        share = np.where(w > 0, w / (np.bincount(seg, weights=w, minlength=n_seg) + eps)[seg], 0.0)
+    b_fin, p_fin = b + b_res_link * share, p + p_res_link * share
+    return b_fin, p_fin, rate(b_fin, p_fin, g, n0)
 
 
 def _check_options(method: str, options: dict[str, Any]) -> None:

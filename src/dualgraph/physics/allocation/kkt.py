@@ -213,50 +213,80 @@ def kkt_scalar(lc: list[float], root: list[float], budget: float, a: float) -> l
     return [b * scale for b in bs]
 
 
+def scalar_base(c, lc, root, group, a: float):
+    """One transmitter's load-independent part of :func:`allocate_scalar`: the optimal bandwidths ``bs``, the
+    powers ``ps`` (``pmin(b)``, scaled down to ``P_i`` if infeasible), the minimum power, feasibility, the
+    residual budgets ``(b_res, p_res)`` and the infeasibility message (or ``None``). ``None`` when the
+    iteration does not converge. ``group = (tx, start, stop, B, P)`` slices the per-link lists."""
+    tx, s, e, bud, pw = group
+    bs = [bud] if e - s == 1 else kkt_scalar(lc[s:e], root[s:e], bud, a)
+    if bs is None:
+        return None
+    expm1 = math.expm1
+    ps = [cj * bj * expm1(a / bj) for cj, bj in zip(c[s:e], bs, strict=True)]
+    total = sum(ps)
+    if not 0.0 < total < math.inf:
+        return None
+    message = None
+    if total <= pw:
+        b_res, p_res = max(bud - sum(bs), 0.0), max(pw - total, 0.0)
+    else:
+        ps = [pw * (p / total) for p in ps]
+        b_res = p_res = 0.0
+        message = (
+            f"UAV {tx}: infeasible, minimum power {total:.6g} W > p_max {pw:.6g} W; "
+            f"powers scaled by {pw / total:.3g} (rates below R_min)"
+        )
+    return bs, ps, total, total <= pw, b_res, p_res, message
+
+
+def scalar_finalize(bs, ps, b_res: float, p_res: float, gs, ds, n0: float, eps: float):
+    """One transmitter's load-dependent part of :func:`allocate_scalar` (eqs. eqResidualDistribution,
+    eqScaCommRate): the residual budgets go to its data links by ``w = D g_bar``. Returns per-link lists
+    ``(b_fin, p_fin, rates)``."""
+    log2 = math.log2
+    b_fin, p_fin, r_fin = [], [], []
+    denom = sum([dj * gj for dj, gj in zip(ds, gs, strict=True) if dj > 0]) + eps
+    for b, p, dj, gj in zip(bs, ps, ds, gs, strict=True):
+        if dj > 0:
+            share = dj * gj / denom
+            b, p = b + b_res * share, p + p_res * share
+        b_fin.append(b)
+        p_fin.append(p)
+        r_fin.append(b * log2(1.0 + p * gj / (n0 * b)))
+    return b_fin, p_fin, r_fin
+
+
 def allocate_scalar(g, c, lc, root, loads, groups, n0: float, r_min: float, eps: float):
     """The whole ``kkt`` allocation (:func:`kkt_bandwidth` then :func:`_finalize`) in plain floats.
 
     For small instances, where numpy's per-call overhead dominates. Links are sorted by transmitter, with
     ``g_bar``, ``c = N0 / g_bar``, ``ln c``, ``sqrt c`` and the loads per link; ``groups`` holds
     ``(tx, start, stop, B, P)`` per transmitter (slices of the link lists). Same formulas (``p = pmin(b)``
-    directly instead of in log space). Returns ``(b_fin, p_fin, rates, b, p, min_power, feasible,
-    messages)`` (lists per link / per group) or ``None`` when an iteration does not converge or a value
-    overflows (the caller then uses the vectorised path).
+    directly instead of in log space); per transmitter :func:`scalar_base` then :func:`scalar_finalize`.
+    Returns ``(b_fin, p_fin, rates, b, p, min_power, feasible, messages)`` (lists per link / per group) or
+    ``None`` when an iteration does not converge or a value overflows (the caller then uses the vectorised
+    path).
     """
     a = LN2 * r_min
-    log2, expm1, inf = math.log2, math.expm1, math.inf
     b_fin, p_fin, r_fin, b_all, p_all, mins, oks, messages = [], [], [], [], [], [], [], []  # type: ignore[var-annotated]
     try:
-        for tx, s, e, bud, pw in groups:
-            bs = [bud] if e - s == 1 else kkt_scalar(lc[s:e], root[s:e], bud, a)
-            if bs is None:
+        for group in groups:
+            base = scalar_base(c, lc, root, group, a)
+            if base is None:
                 return None
-            ps = [cj * bj * expm1(a / bj) for cj, bj in zip(c[s:e], bs, strict=True)]
-            total = sum(ps)
-            if not 0.0 < total < inf:
-                return None
+            bs, ps, total, ok, b_res, p_res, message = base
             mins.append(total)
-            oks.append(total <= pw)
-            if total <= pw:
-                b_res, p_res = max(bud - sum(bs), 0.0), max(pw - total, 0.0)
-            else:
-                ps = [pw * (p / total) for p in ps]
-                b_res = p_res = 0.0
-                messages.append(
-                    f"UAV {tx}: infeasible, minimum power {total:.6g} W > p_max {pw:.6g} W; "
-                    f"powers scaled by {pw / total:.3g} (rates below R_min)"
-                )
+            oks.append(ok)
+            if message is not None:
+                messages.append(message)
             b_all += bs
             p_all += ps
-            gs, ds = g[s:e], loads[s:e]
-            denom = sum([dj * gj for dj, gj in zip(ds, gs, strict=True) if dj > 0]) + eps
-            for b, p, dj, gj in zip(bs, ps, ds, gs, strict=True):
-                if dj > 0:
-                    share = dj * gj / denom
-                    b, p = b + b_res * share, p + p_res * share
-                b_fin.append(b)
-                p_fin.append(p)
-                r_fin.append(b * log2(1.0 + p * gj / (n0 * b)))
+            s, e = group[1], group[2]
+            bf, pf, rf = scalar_finalize(bs, ps, b_res, p_res, g[s:e], loads[s:e], n0, eps)
+            b_fin += bf
+            p_fin += pf
+            r_fin += rf
     except (OverflowError, ZeroDivisionError, ValueError):  # pragma: no cover - extreme inputs
         return None
     return b_fin, p_fin, r_fin, b_all, p_all, mins, oks, messages

@@ -1,0 +1,339 @@
+"""The compiled event loop of :mod:`dualgraph.physics.timeline.batch` (numba, ``cache=True``).
+
+:func:`run_batch` replays :meth:`Timeline.run <dualgraph.physics.timeline.engine.Timeline.run>` (run to the
+end, no epochs) for many candidate decisions from one state, with the same floating-point operations in the
+same order: the same event order (block arrivals by ``(arrival, task, UAV)``, sensing starts by
+``(S, r_m, m)``), the same flight / waypoint / FCFS arithmetic and :func:`hypot`, CPython's correctly rounded
+``math.hypot``. The Python engine stays the reference (tests compare both).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_SPLIT = 134217729.0  # 2^27 + 1: Veltkamp's split of a double into two 26-bit halves
+_DBL_MIN = 2.2250738585072014e-308
+
+
+@njit(cache=True, inline="always")
+def _two_prod(a: float, b: float) -> tuple[float, float]:
+    """``a * b`` as ``hi + lo`` exactly (Dekker's product, the error-free transformation CPython's
+    ``dl_mul`` computes with an fma)."""
+    p = a * b
+    t = _SPLIT * a
+    ah = t - (t - a)
+    al = a - ah
+    t = _SPLIT * b
+    bh = t - (t - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+@njit(cache=True)
+def hypot(x: float, y: float) -> float:
+    """``math.hypot(x, y)`` as CPython computes it (``vector_norm``: lossless scaling and squaring,
+    compensated sums and a differential correction of the square root: correctly rounded), so that compiled
+    distances equal the engine's bit for bit."""
+    x, y = abs(x), abs(y)
+    mx = x if x > y else y
+    if math.isinf(mx):
+        return mx
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if mx == 0.0:
+        return mx
+    _, max_e = math.frexp(mx)
+    if max_e < -1023:  # subnormal: scale up first, as CPython does
+        return _DBL_MIN * hypot(x / _DBL_MIN, y / _DBL_MIN)
+    scale = math.ldexp(1.0, -max_e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (x, y):
+        v *= scale
+        hi, lo = _two_prod(v, v)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_prod(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    v = csum - 1.0 + (frac1 + frac2)
+    h += v / (2.0 * h)
+    return h / scale
+
+
+@njit(cache=True, inline="always")
+def _less(t1: float, m1: int, j1: int, t2: float, m2: int, j2: int) -> bool:
+    if t1 != t2:
+        return t1 < t2
+    if m1 != m2:
+        return m1 < m2
+    return j1 < j2
+
+
+@njit(cache=True)
+def _push(ht, hm, hj, hd, hc, n, t, m, j, d, c) -> int:
+    k = n
+    while k > 0:
+        p = (k - 1) >> 1
+        if _less(t, m, j, ht[p], hm[p], hj[p]):
+            ht[k], hm[k], hj[k], hd[k], hc[k] = ht[p], hm[p], hj[p], hd[p], hc[p]
+            k = p
+        else:
+            break
+    ht[k], hm[k], hj[k], hd[k], hc[k] = t, m, j, d, c
+    return n + 1
+
+
+@njit(cache=True)
+def _pop(ht, hm, hj, hd, hc, n) -> int:
+    """Remove the root (read it before calling); returns the new size."""
+    n -= 1
+    if n == 0:
+        return 0
+    t, m, j, d, c = ht[n], hm[n], hj[n], hd[n], hc[n]
+    k = 0
+    while True:
+        a = 2 * k + 1
+        if a >= n:
+            break
+        b = a + 1
+        if b < n and _less(ht[b], hm[b], hj[b], ht[a], hm[a], hj[a]):
+            a = b
+        if _less(ht[a], hm[a], hj[a], t, m, j):
+            ht[k], hm[k], hj[k], hd[k], hc[k] = ht[a], hm[a], hj[a], hd[a], hc[a]
+            k = a
+        else:
+            break
+    ht[k], hm[k], hj[k], hd[k], hc[k] = t, m, j, d, c
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def run_batch(
+    # scenario constants
+    tx,
+    ty,
+    trad,
+    tdata,
+    vmax,
+    amax,
+    sense,
+    cmp,
+    succ_ptr,
+    succ_idx,
+    deadline,
+    weight,
+    trapezoid,
+    # state
+    now0,
+    posx0,
+    posy0,
+    osen0,
+    ocmp0,
+    ready0,
+    ready_at0,
+    preds_left0,
+    n_left0,
+    fmax0,
+    finish0,
+    pool0,
+    ht0,
+    hm0,
+    hj0,
+    hd0,
+    hc0,
+    # candidates
+    assign,
+    row_of,
+    row_ptr,
+    row_j,
+    row_x,
+    rate_rows,
+    rate_idx,
+    # outputs
+    makespan,
+    n_success,
+    w_success,
+    finish_out,
+    keep_finish,
+):
+    """Run every candidate k to the end from the state and write its makespan (over the tasks whose finish
+    is known; NaN if none), on-time count and weight, and (``keep_finish``) its per-task finish times (NaN:
+    never finished, e.g. held back).
+
+    Candidate k senses unstarted task m with UAV ``assign[k, m]`` and splits it by the row
+    ``row_of[k, m]`` (``(row_j, row_x)[row_ptr[r]:row_ptr[r + 1]]``); transmitter i's rates are the row
+    ``rate_rows[rate_idx[k, i]]``. Started tasks keep what the state holds.
+    """
+    n_cand, m_tasks = assign.shape
+    n_uavs = posx0.shape[0]
+    cap = ht0.shape[0] + m_tasks * n_uavs + 1
+    ht = np.empty(cap)
+    hm = np.empty(cap, np.int64)
+    hj = np.empty(cap, np.int64)
+    hd = np.empty(cap)
+    hc = np.empty(cap)
+    posx = np.empty(n_uavs)
+    posy = np.empty(n_uavs)
+    osen = np.empty(n_uavs)
+    ocmp = np.empty(n_uavs)
+    ready = np.empty(m_tasks)
+    ready_at = np.empty(m_tasks)
+    preds_left = np.empty(m_tasks, np.int64)
+    n_left = np.empty(m_tasks, np.int64)
+    fmax = np.empty(m_tasks)
+    finish = np.empty(m_tasks)
+    pool = np.empty(m_tasks + 1, np.int64)
+    n_heap0, n_pool0 = ht0.shape[0], pool0.shape[0]
+    inf = math.inf
+    for k in range(n_cand):
+        posx[:] = posx0
+        posy[:] = posy0
+        osen[:] = osen0
+        ocmp[:] = ocmp0
+        ready[:] = ready0
+        ready_at[:] = ready_at0
+        preds_left[:] = preds_left0
+        n_left[:] = n_left0
+        fmax[:] = fmax0
+        finish[:] = finish0
+        nh = n_heap0
+        ht[:nh] = ht0
+        hm[:nh] = hm0
+        hj[:nh] = hj0
+        hd[:nh] = hd0
+        hc[:nh] = hc0
+        npool = n_pool0
+        pool[:npool] = pool0
+        now = now0
+        a_k = assign[k]
+        dirty = True
+        has_c = False
+        c_s, c_r, c_m = 0.0, 0.0, 0
+        while True:
+            if dirty:
+                has_c = False
+                for q in range(npool):
+                    m = pool[q]
+                    r = ready[m]
+                    s = osen[a_k[m]]
+                    if r > s:
+                        s = r
+                    if now > s:
+                        s = now
+                    if not has_c or s < c_s or (s == c_s and (r < c_r or (r == c_r and m < c_m))):
+                        c_s, c_r, c_m, has_c = s, r, m, True
+                dirty = False
+            s_next = c_s if has_c else inf
+            a_next = ht[0] if nh > 0 else inf
+            if has_c and s_next <= a_next:
+                # ---- sensing of task m by UAV i starts at S
+                m = c_m
+                i = a_k[m]
+                px, py = posx[i], posy[i]
+                dx, dy = tx[m] - px, ty[m] - py
+                dist = hypot(dx, dy)
+                if dist <= trad[m]:
+                    wx, wy, dist = px, py, 0.0
+                else:
+                    f = (dist - trad[m]) / dist
+                    wx, wy, dist = px + f * dx, py + f * dy, dist - trad[m]
+                v = vmax[i]
+                if not trapezoid or dist <= 0.0:
+                    fly = dist / v
+                elif dist >= v * v / amax[i]:
+                    fly = dist / v + v / amax[i]
+                else:
+                    fly = 2.0 * math.sqrt(dist / amax[i])
+                c_sen = s_next + fly + sense[m, i]
+                posx[i], posy[i] = wx, wy
+                osen[i] = c_sen
+                for q in range(npool):  # leave the ready pool (order is irrelevant: keys are unique)
+                    if pool[q] == m:
+                        npool -= 1
+                        pool[q] = pool[npool]
+                        break
+                now = s_next
+                row = row_of[k, m]
+                rr = rate_rows[rate_idx[k, i]]
+                data = tdata[m]
+                nb = 0
+                for e in range(row_ptr[row], row_ptr[row + 1]):
+                    x = row_x[e]
+                    if x > 0.0:
+                        j = row_j[e]
+                        d = x * data
+                        arr = c_sen if j == i else c_sen + d / rr[j]
+                        nh = _push(ht, hm, hj, hd, hc, nh, arr, m, j, d, d * cmp[m, j])
+                        nb += 1
+                n_left[m] = nb
+                dirty = True
+                if nb == 0:  # nothing to compute: done when sensed
+                    fmax[m] = c_sen
+                    finish[m] = c_sen
+                    for e in range(succ_ptr[m], succ_ptr[m + 1]):
+                        s2 = succ_idx[e]
+                        if c_sen > ready_at[s2]:
+                            ready_at[s2] = c_sen
+                        preds_left[s2] -= 1
+                        if preds_left[s2] == 0:
+                            ready[s2] = ready_at[s2]
+                            pool[npool] = s2
+                            npool += 1
+            elif nh > 0:
+                # ---- a block arrives at UAV j: FCFS compute; its task may finish and release successors
+                now, mb, j, t_cmp = ht[0], hm[0], hj[0], hc[0]
+                nh = _pop(ht, hm, hj, hd, hc, nh)
+                o = ocmp[j]
+                fin = (now if now > o else o) + t_cmp
+                ocmp[j] = fin
+                if fin > fmax[mb]:
+                    fmax[mb] = fin
+                n_left[mb] -= 1
+                if n_left[mb] == 0:
+                    f = fmax[mb]
+                    finish[mb] = f
+                    for e in range(succ_ptr[mb], succ_ptr[mb + 1]):
+                        s2 = succ_idx[e]
+                        if f > ready_at[s2]:
+                            ready_at[s2] = f
+                        preds_left[s2] -= 1
+                        if preds_left[s2] == 0:
+                            r_s = ready_at[s2]
+                            ready[s2] = r_s
+                            pool[npool] = s2
+                            npool += 1
+                            if not dirty and has_c:  # incremental candidate update, as the engine's
+                                o2 = osen[a_k[s2]]
+                                ks = r_s if r_s > o2 else o2
+                                if ks < c_s or (ks == c_s and (r_s < c_r or (r_s == c_r and s2 < c_m))):
+                                    c_s, c_r, c_m = ks, r_s, s2
+                            else:
+                                dirty = True
+            else:
+                break
+        best = -inf
+        ns = 0
+        ws = 0.0
+        known = False
+        for m in range(m_tasks):
+            f = finish[m]
+            if not math.isnan(f):
+                if not known or f > best:
+                    best = f
+                known = True
+                if f <= deadline[m]:
+                    ns += 1
+                    ws += weight[m]
+            if keep_finish:
+                finish_out[k, m] = f
+        makespan[k] = best if known else math.nan
+        n_success[k] = ns
+        w_success[k] = ws
