@@ -41,8 +41,10 @@ Pinned rules (topology, split, resource score: see :mod:`dualgraph.baselines.rul
   for its rule only, and assumes the decision is kept to the end (no later reconfiguration): HEFT, which
   also picks the split, can beat it. The class's rule defaults to Greedy's, so Greedy's decision is one of
   those it scores and its objective is never lower.
-- **Candidate evaluation, exactly**: Greedy and HEFT take ``evaluator="incremental"`` (default) or
-  ``"reference"``. Both give bit-identical decisions; the reference simulates every candidate in full, the
+- **Candidate evaluation, exactly**: Greedy and HEFT take ``evaluator="batch"`` (default),
+  ``"incremental"`` or ``"reference"``. All give bit-identical decisions; ``batch``
+  (:class:`~dualgraph.baselines.base._BatchPartial`) runs each task's candidates to the end in one compiled
+  batch (:mod:`dualgraph.physics.timeline.batch`); the reference simulates every candidate in full, the
   incremental one (:class:`~dualgraph.baselines.base._Partial`) shares the committed tasks' run up to the
   first event a candidate can change, stops each candidate once ``F_m`` is known (the makespan only for
   ties), skips candidates whose float lower bound of ``F_m`` exceeds the best found, and reuses the

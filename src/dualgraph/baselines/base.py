@@ -33,7 +33,7 @@ RATE_MODES = ("estimate", "allocate")
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-EVALUATORS = ("incremental", "reference")
+EVALUATORS = ("batch", "incremental", "reference")
 log = logging.getLogger("dualgraph.baselines")
 
 
@@ -233,6 +233,72 @@ class _Partial(ReferencePartial):
         return min(scored)[1]
 
 
+class _BatchPartial(ReferencePartial):
+    """The batch evaluator: every candidate of a task in one compiled batch
+    (:class:`~dualgraph.physics.timeline.batch.BatchEvaluator` from the timeline state, the other unstarted
+    tasks held back), each run to the end; the same ``(F_m, partial makespan, index)`` order as
+    :class:`ReferencePartial` on the same numbers (the kernel replays the engine). Rates per transmitter
+    from :class:`~dualgraph.physics.allocation.incremental.TransmitterRates` (``kkt``): a candidate changes
+    only its own UAV's out-link loads, so only that row is allocated per candidate."""
+
+    def __init__(
+        self, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
+    ):
+        from dualgraph.physics.allocation.incremental import TransmitterRates
+
+        super().__init__(scenario, timeline, topo, rates, allocator)
+        self.tr = TransmitterRates(scenario, topo) if self.est is None and allocator == "kkt" else None
+        self._tx_rows: dict[int, np.ndarray] = {}  # committed rate row per transmitter
+
+    def _tx_row(self, i: int, extra: tuple[int, Row] | None = None) -> np.ndarray:
+        """Transmitter i's rates with the committed tasks it senses (and ``extra``), in task order."""
+        rows = [(a, self.split[a]) for a in self.active if self.assign[a] == i]
+        if extra is None:
+            r = self._tx_rows.get(i)
+            if r is None:
+                r = self._tx_rows[i] = self.tr.transmitter(i, sorted(rows))  # type: ignore[union-attr]
+            return r
+        return self.tr.transmitter(i, sorted([*rows, extra]))  # type: ignore[union-attr]
+
+    def best(self, m: int, options: Sequence[tuple[int, Row]]) -> int:
+        """Index in ``options`` of the least ``(F_m, partial makespan, index)``, as
+        :meth:`ReferencePartial.best`."""
+        from dualgraph.physics.timeline.batch import BatchEvaluator, RowStore, _rate_matrix
+
+        n, k = self.sc.n_uavs, len(options)
+        active = {*self.active, m}
+        be = BatchEvaluator(self.sc, self.base, exclude=set(self.base.unstarted) - active)
+        store = RowStore()
+        base_rows = [store.add(row) for row in self.split]
+        row_of = np.repeat(np.asarray(base_rows, dtype=np.int64)[None, :], k, axis=0)
+        assign = np.repeat(np.asarray(self.assign, dtype=np.int64)[None, :], k, axis=0)
+        for c, (i, row) in enumerate(options):
+            assign[c, m], row_of[c, m] = i, store.add(row)
+        if self.est is not None:
+            rate_rows, rate_idx = _rate_matrix(self.est, n), np.tile(np.arange(n), (k, 1))
+        elif self.tr is not None:
+            committed = [self._tx_row(i) for i in range(n)]
+            rate_rows = np.stack([*committed, *(self._tx_row(i, (m, row)) for i, row in options)])
+            rate_idx = np.tile(np.arange(n), (k, 1))
+            rate_idx[np.arange(k), [i for i, _ in options]] = n + np.arange(k)
+        else:  # another allocator: the whole allocation per candidate
+            mats = []
+            for i, row in options:
+                old = self.assign[m], self.split[m]
+                self.assign[m], self.split[m] = i, row
+                dec = Decision(tuple(self.assign), self.topo, tuple(self.split))
+                mats.append(_rate_matrix(pending_rates(self.sc, dec, sorted(active), self.allocator), n))
+                self.assign[m], self.split[m] = old
+            rate_rows, rate_idx = np.concatenate(mats), np.arange(k * n).reshape(k, n)
+        res = be.evaluate(assign, row_of, store.arrays(), rate_rows, rate_idx, (0.0, 0.0), finish=True)
+        f_m = res.finish[:, m]  # type: ignore[index]
+        return int(np.lexsort((np.arange(k), res.makespan, f_m))[0])
+
+    def commit(self, m: int, i: int, row: Row) -> None:
+        super().commit(m, i, row)
+        self._tx_rows.pop(i, None)
+
+
 class _KktRates:
     """``allocate(scenario, pending_loads(decision, active), "kkt").rates`` for the partial decisions of one
     topology with more than ``_SMALL_LINKS`` directed links (``allocate``'s numpy path): the same
@@ -352,7 +418,7 @@ def make_partial(
     """The candidate evaluator by name (:data:`EVALUATORS`)."""
     if evaluator not in EVALUATORS:
         raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
-    cls = _Partial if evaluator == "incremental" else ReferencePartial
+    cls = {"batch": _BatchPartial, "incremental": _Partial, "reference": ReferencePartial}[evaluator]
     return cls(scenario, timeline, topo, rates, allocator)
 
 

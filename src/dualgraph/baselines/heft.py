@@ -28,10 +28,11 @@ class HEFT(Method):
         splits: Sequence[str] = ("local", "mean", "aware"),
         rates: str = "allocate",
         allocator: str = "kkt",
-        evaluator: str = "incremental",
+        evaluator: str = "batch",
     ):
-        """``evaluator``: ``incremental`` (default) or ``reference`` (one full simulation per candidate; the
-        same decisions, slower: see :class:`dualgraph.baselines.base.ReferencePartial`)."""
+        """``evaluator``: ``batch`` (default: each task's candidates in one compiled batch), ``incremental``
+        or ``reference`` (one full simulation per candidate); the same decisions (see
+        :class:`dualgraph.baselines.base.ReferencePartial`)."""
         self.topology, self.splits = topology, tuple(splits)
         self.rates, self.allocator, self.evaluator = rates, allocator, evaluator
 
