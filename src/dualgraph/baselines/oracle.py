@@ -119,11 +119,13 @@ class _Scorer:
             return
         from dualgraph.physics.allocation.incremental import TransmitterRates
 
-        self.batch = BatchEvaluator(job.scenario, job.base)
-        self.table = RuleTable(job.topo, job.rows)
+        sc = job.scenario
+        self.batch = BatchEvaluator(sc, job.base)
+        key = ("batch_rule_table", job.topo, job.rows)
+        self.table = sc.memo(key, lambda _: RuleTable(job.topo, job.rows))
         if self.est is None:
             if job.allocator == "kkt":
-                tr = TransmitterRates(job.scenario, job.topo)
+                tr = sc.memo(("transmitter_rates", job.topo), lambda _: TransmitterRates(sc, job.topo))
                 self.rr = RuleRates.of_table(tr, self.table, job.pending)
             else:
                 cache = _RateCache(job)
@@ -136,6 +138,31 @@ class _Scorer:
                     return out
 
                 self.rr = RuleRates(row, n, job.pending)
+
+    def move_indices(self, base: tuple[int, ...], assigns: np.ndarray) -> np.ndarray:
+        """Rate row ids ``[K, N]`` of assignments that are mostly single-task moves from ``base``: a move of
+        task m from UAV i0 to i1 changes only the rows of i0 and i1."""
+        rr, n = self.rr, self.job.scenario.n_uavs
+        by: list[list[int]] = [[] for _ in range(n)]
+        for m in self.job.pending:
+            by[base[m]].append(m)
+        sets = [tuple(t) for t in by]
+        out = np.tile(np.asarray([rr.index(i, sets[i]) for i in range(n)], dtype=np.int64), (len(assigns), 1))
+        diff = assigns != np.asarray(base, dtype=np.int64)[None, :]
+        count = diff.sum(axis=1)
+        where = diff.argmax(axis=1).tolist()
+        removed: dict[int, int] = {}
+        for k, (c, m) in enumerate(zip(count.tolist(), where, strict=True)):
+            if c == 1:
+                i0, i1 = base[m], int(assigns[k, m])
+                r0 = removed.get(m)
+                if r0 is None:
+                    r0 = removed[m] = rr.index(i0, tuple(t for t in sets[i0] if t != m))
+                out[k, i0] = r0
+                out[k, i1] = rr.index(i1, tuple(sorted((*sets[i1], m))))
+            elif c > 1:
+                out[k] = rr.indices(assigns[k].tolist())
+        return out
 
     def scores(self, assigns: np.ndarray, rate_idx: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """``(-objective, makespan)`` per full assignment ``[K, M]``."""
@@ -252,7 +279,7 @@ def _job(
 ) -> _OracleJob:
     """The search state of one decision: the timeline, pending / fixed tasks and ``rule``'s table."""
     base, pending, fixed = _state(scenario, timeline)
-    topo, rows = rule.table(scenario)
+    topo, rows = scenario.memo(("rule_table", rule), rule.table)  # deterministic rules: one table each
     return _OracleJob(
         scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
         w_success, w_time, rates, allocator,
@@ -325,12 +352,16 @@ def local_assignment_values(
     scorer = _Scorer(job, evaluator)
     seen: dict[tuple[int, ...], tuple[float, float]] = {}
 
-    def values(cands: Sequence[tuple[int, ...]]) -> None:
-        """Score the unseen ``cands`` in one batch; ``seen`` keeps them in the given order (the order one
-        evaluation after the other would insert them)."""
+    def values(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Score the unseen ``cands`` (moves from ``base`` if given) in one batch; ``seen`` keeps them in
+        the given order (the order one evaluation after the other would insert them)."""
         new = list(dict.fromkeys(a for a in cands if a not in seen))
         if new:
-            negobj, span = scorer.scores(np.asarray(new, dtype=np.int64))
+            arr = np.asarray(new, dtype=np.int64)
+            idx = None
+            if base is not None and scorer.evaluator == "batch" and scorer.est is None:
+                idx = scorer.move_indices(base, arr)
+            negobj, span = scorer.scores(arr, idx)
             for a, v in zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True):
                 seen[a] = v
 
@@ -359,7 +390,7 @@ def local_assignment_values(
         best = seen[cur]
         for _ in range(sweeps):
             moves = [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if i != cur[m]]
-            values(moves)
+            values(moves, cur)
             move = None
             for a in moves:  # the first strictly better than the best so far: best improvement
                 v = seen[a]
@@ -369,7 +400,7 @@ def local_assignment_values(
                 return
             cur = move
         # the sweep limit stopped it: evaluate every single move around the last point
-        values([cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n)])
+        values([cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n)], cur)
 
     def best_with(m: int, i: int) -> tuple[int, ...]:
         return min((kv for kv in seen.items() if kv[0][m] == i), key=lambda kv: kv[1])[0]

@@ -103,10 +103,12 @@ class TransmitterRates:
         if self.path == "arrays":
             m, n = self.sc.n_tasks, self.n_uavs
             y, x = np.zeros((m, n)), np.zeros((m, n))
-            for t, row in rows:
-                y[t, i] = 1.0
-                for j, v in row:
-                    x[t, j] += v
+            if rows:
+                ts = [t for t, _ in rows]
+                y[ts, i] = 1.0
+                entries = [(t, j, v) for t, row in rows for j, v in row]
+                ms, js, vs = zip(*entries, strict=True) if entries else ((), (), ())
+                np.add.at(x, (list(ms), list(js)), list(vs))  # as link_loads' split matrix: 0 + v
             d = y.T @ (x * self.data[:, None])
             return d[i, self.out[i]].tolist()
         sent: dict[int, float] = {}
