@@ -181,19 +181,14 @@ class _Scorer:
         job = self.job
         n, p = job.scenario.n_uavs, len(job.pending)
         negobj, span = np.empty(stop - start), np.empty(stop - start)
-        lut = self.rr.subsets() if self.evaluator == "batch" and self.est is None else None
         pend = np.asarray(job.pending, dtype=np.int64)
         for c0 in range(start, stop, _CHUNK):
             ks = np.arange(c0, min(c0 + _CHUNK, stop), dtype=np.int64)
             digits = (ks[:, None] // n ** np.arange(p - 1, -1, -1, dtype=np.int64)[None, :]) % n  # [K, P]
             assigns = np.repeat(np.asarray(job.fixed, dtype=np.int64)[None, :], len(ks), axis=0)
             assigns[:, pend] = digits
-            idx = None
-            if lut is not None:
-                bits = (1 << np.arange(p, dtype=np.int64))[None, :]
-                idx = np.stack([lut[i, ((digits == i) * bits).sum(axis=1)] for i in range(n)], axis=1)
             sl = slice(c0 - start, c0 - start + len(ks))
-            negobj[sl], span[sl] = self.scores(assigns, idx)
+            negobj[sl], span[sl] = self.scores(assigns)
         return negobj, span
 
 
@@ -351,6 +346,7 @@ def local_assignment_values(
     n = scenario.n_uavs
     scorer = _Scorer(job, evaluator)
     seen: dict[tuple[int, ...], tuple[float, float]] = {}
+    best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}  # (m, i): first best
 
     def values(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
         """Score the unseen ``cands`` (moves from ``base`` if given) in one batch; ``seen`` keeps them in
@@ -359,11 +355,20 @@ def local_assignment_values(
         if new:
             arr = np.asarray(new, dtype=np.int64)
             idx = None
-            if base is not None and scorer.evaluator == "batch" and scorer.est is None:
+            if (
+                base is not None
+                and scorer.evaluator == "batch"
+                and scorer.est is None
+                and len(job.pending) > 62
+            ):
                 idx = scorer.move_indices(base, arr)
             negobj, span = scorer.scores(arr, idx)
             for a, v in zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True):
                 seen[a] = v
+                for m in job.pending:
+                    b = best_at.get((m, a[m]))
+                    if b is None or v < b[0]:
+                        best_at[(m, a[m])] = (v, a)
 
     if not starts and not heft_start:
         raise ValueError("starts: give at least one start when heft_start is False")
@@ -403,7 +408,8 @@ def local_assignment_values(
         values([cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n)], cur)
 
     def best_with(m: int, i: int) -> tuple[int, ...]:
-        return min((kv for kv in seen.items() if kv[0][m] == i), key=lambda kv: kv[1])[0]
+        """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
+        return best_at[(m, i)][1]
 
     for cur in dict.fromkeys(firsts):  # each distinct start once, in order
         descend(cur, max_sweeps, job.pending)

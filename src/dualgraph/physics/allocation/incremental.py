@@ -142,7 +142,9 @@ class TransmitterRates:
         ds = self.loads(i, rows)
         if self.path == "scalar":
             (bs, ps, _, _, b_res, p_res, _), gs = self._scalar[i]
-            out[nbrs] = scalar_finalize(bs, ps, b_res, p_res, gs, ds, self.n0, self.eps)[2]
+            r = scalar_finalize(bs, ps, b_res, p_res, gs, ds, self.n0, self.eps)[2]
+            for j, v in zip(nbrs, r, strict=True):
+                out[j] = v
             return out
         s, e = self.span[i]
         b, p, g, br, pr = (v[s:e] for v in self._arr)

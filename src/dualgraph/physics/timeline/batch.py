@@ -129,6 +129,7 @@ class RuleRates:
         self.transmitter, self.n_uavs = transmitter, n_uavs
         self.pending = tuple(pending)
         self._index: dict[tuple[int, tuple[int, ...]], int] = {}
+        self._masks: dict[tuple[int, int], int] = {}
         self._buf = np.zeros((64, n_uavs))
         self._n = 0
 
@@ -160,15 +161,34 @@ class RuleRates:
             by[assign[m]].append(m)
         return [self.index(i, tuple(t)) for i, t in enumerate(by)]
 
-    def subsets(self) -> np.ndarray:
-        """Row ids ``[N, 2^P]`` of every transmitter and every subset of the pending tasks (bit a of the
-        subset's number: pending task ``a`` in order), for exhaustive enumerations."""
-        p = len(self.pending)
-        out = np.empty((self.n_uavs, 1 << p), dtype=np.int64)
-        for i in range(self.n_uavs):
-            for mask in range(1 << p):
-                out[i, mask] = self.index(i, tuple(m for a, m in enumerate(self.pending) if mask >> a & 1))
+    def many(self, assigns: np.ndarray) -> np.ndarray:
+        """Row ids ``[K, N]`` of full assignments ``[K, M]``: each transmitter's set of pending tasks as a
+        bit mask (bit a: pending task ``a`` in order), looked up once per distinct mask (up to 62 pending
+        tasks; one assignment at a time above)."""
+        assigns = np.asarray(assigns, dtype=np.int64)
+        k, n, p = len(assigns), self.n_uavs, len(self.pending)
+        out = np.empty((k, n), dtype=np.int64)
+        if p > 62:
+            for c, a in enumerate(assigns.tolist()):
+                out[c] = self.indices(a)
+            return out
+        sub = assigns[:, list(self.pending)]  # [K, P]
+        bits = np.left_shift(1, np.arange(p, dtype=np.int64))
+        masks = ((sub[:, :, None] == np.arange(n)[None, None, :]) * bits[None, :, None]).sum(axis=1)  # [K, N]
+        get, flat = self._masks.get, []
+        for row in masks.tolist():
+            for i, mk in enumerate(row):
+                r = get((i, mk))
+                flat.append(self._by_mask(i, mk) if r is None else r)
+        out[:] = np.asarray(flat, dtype=np.int64).reshape(k, n)
         return out
+
+    def _by_mask(self, i: int, mask: int) -> int:
+        r = self._masks.get((i, mask))
+        if r is None:
+            tasks = tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
+            r = self._masks[(i, mask)] = self.index(i, tasks)
+        return r
 
     @property
     def matrix(self) -> np.ndarray:
@@ -269,7 +289,7 @@ class BatchEvaluator:
         row_of = np.arange(assign.shape[1], dtype=np.int64)[None, :] * n + assign
         if isinstance(rates, RuleRates):
             if rate_idx is None:
-                rate_idx = np.asarray([rates.indices(a) for a in assign.tolist()], dtype=np.int64)
+                rate_idx = rates.many(assign)
             matrix = rates.matrix
         else:
             matrix = _rate_matrix(rates, n)
