@@ -111,7 +111,7 @@ def _fresh(sc) -> None:
 
 
 def sweep(sc, cap: int):
-    """The job and the first ``cap`` single-task moves around HEFT's assignment (reference rule), ``[K, M]``."""
+    """The job, HEFT's assignment (reference rule) and the first ``cap`` single-task moves from it."""
     from dualgraph.baselines.heft import HEFT
     from dualgraph.baselines.oracle import _job
 
@@ -190,8 +190,7 @@ def bench(args) -> None:
         py, fast = bench_candidates(sc, args.repeats, args.cap)
         k = min(args.cap, m * (n - 1))
 
-        def ls(ev: str):
-            _fresh(sc)
+        def ls(ev: str, sc=sc):
             return LocalSearch(evaluator=ev).decide(sc)
 
         _, c_ls, d_b = _timed(lambda: ls("batch"), args.repeats)

@@ -1,0 +1,241 @@
+"""The batch evaluator (physics.timeline.batch) against the Python engine, the incremental rates against
+``allocate``, and the searches routed through both (same decisions as the Python reference path)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import load_cases
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dualgraph import generate_scenario
+from dualgraph.baselines import make_method
+from dualgraph.baselines.oracle import (
+    STRONG_RULE,
+    LocalSearch,
+    Oracle,
+    assignment_values,
+    local_assignment_values,
+)
+from dualgraph.baselines.rules import DecisionRule, make_topology, neighbours, split_row
+from dualgraph.physics.allocation import allocate
+from dualgraph.physics.allocation.incremental import TransmitterRates
+from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.objective import objective
+from dualgraph.physics.scenario import Scenario
+from dualgraph.physics.timeline import Timeline, parse_rates
+from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTable
+from dualgraph.physics.timeline.batch_kernel import hypot
+
+W = (1.0, 0.05)
+FAST = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def _random_decision(sc: Scenario, rng: np.random.Generator) -> Decision:
+    """A valid decision with a random topology rule, assignment and per-task split rule (incl. dirichlet)."""
+    topo = make_topology(sc, str(rng.choice(["all", "scored", "random"])), rng)
+    nb = neighbours(sc.n_uavs, topo)
+    assign = rng.integers(0, sc.n_uavs, sc.n_tasks).tolist()
+    rules = ["local", "mean", "dirichlet"]
+    split = tuple(
+        split_row(sc, str(rng.choice(rules)), m, i, nb, rng=rng) for m, i in enumerate(assign)
+    )  # fmt: skip
+    return Decision(tuple(assign), topo, split)
+
+
+def _engine(sc: Scenario, base: Timeline, dec: Decision, rates, held=()) -> Timeline:
+    tl = base.fork()
+    tl.apply(dec.assign, dec.split, rates)
+    tl.exclude(set(held) & set(tl.unstarted))
+    tl.run()
+    return tl
+
+
+def _mid_state(sc: Scenario, rng: np.random.Generator, flight_model: str, epochs: int) -> Timeline:
+    """A timeline after up to ``epochs`` reconfiguration epochs of random decisions."""
+    tl = Timeline(sc, flight_model)
+    for _ in range(epochs):
+        dec = _random_decision(sc, rng)
+        tl.apply(dec.assign, dec.split, allocate(sc, pending_loads(dec, tl.unstarted)).rates)
+        if tl.run(stop_at_epoch=True):
+            break
+    return tl
+
+
+def _assert_matches(res, k: int, tl: Timeline, w=W) -> None:
+    """Every field of candidate k equals the engine's to 1e-9 relative."""
+    finish = [f for f in tl.finish if f is not None]
+    span = max(finish) if finish else math.nan
+    on_time = [f is not None and f <= t.deadline for f, t in zip(tl.finish, tl.scenario.tasks, strict=True)]
+    n_succ = sum(on_time)
+    assert res.makespan[k] == pytest.approx(span, rel=1e-9, nan_ok=True)
+    assert res.n_success[k] == n_succ
+    ws = sum(t.weight for t, ok in zip(tl.scenario.tasks, on_time, strict=True) if ok)
+    assert res.weighted_success[k] == pytest.approx(ws, rel=1e-9)
+    if tl.done and all(f is not None for f in tl.finish):
+        assert res.objective[k] == pytest.approx(objective(tl.outcome(), *w), rel=1e-9)
+    exp = [math.nan if f is None else f for f in tl.finish]
+    np.testing.assert_allclose(res.finish[k], exp, rtol=1e-9, atol=0)
+
+
+# ---------------------------------------------------------------------------------------------- hypot
+def test_hypot_is_cpythons_bit_for_bit():
+    rng = np.random.default_rng(0)
+    xs = rng.normal(size=20000) * rng.choice([1e-300, 1e-5, 1.0, 100.0, 1e8, 1e300], 20000)
+    ys = rng.normal(size=20000) * rng.choice([1e-310, 1e-3, 1.0, 50.0, 1e150], 20000)
+    special = [(0.0, 0.0), (0.0, -3.0), (3.0, 4.0), (5e-324, 5e-324), (1e308, 1e308), (math.inf, 1.0)]
+    for x, y in [*zip(xs.tolist(), ys.tolist(), strict=True), *special]:
+        assert hypot(x, y) == math.hypot(x, y), (x, y)
+    assert math.isnan(hypot(math.nan, 1.0))
+
+
+# ---------------------------------------------------------------------------------------------- golden cases
+@pytest.mark.parametrize("k", range(len(load_cases("timeline_cases.json"))))
+def test_golden_timeline_cases_through_the_batch(k):
+    case = load_cases("timeline_cases.json")[k]
+    sc = Scenario.from_dict(case["scenario"])
+    dec = Decision.from_dict(case["decision"], sc)
+    rates = parse_rates(case["rates"], sc.n_uavs)
+    res = BatchEvaluator(sc).decisions([dec, dec], W, rates=[rates, rates], finish=True)
+    exp = case["expected"]
+    for c in range(2):
+        np.testing.assert_allclose(res.finish[c], exp["finish"], rtol=1e-9, atol=0)
+        assert res.makespan[c] == pytest.approx(exp["makespan"], rel=1e-9)
+        assert res.n_success[c] == exp["n_success"]
+    _assert_matches(res, 0, _engine(sc, Timeline(sc), dec, rates))
+
+
+# ---------------------------------------------------------------------------------------- property tests
+@FAST
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(1, 5),
+    m=st.integers(1, 7),
+    c=st.sampled_from([0.0, 0.3, 0.7, 1.0]),
+    epochs=st.integers(0, 3),
+    flight=st.sampled_from(["constant", "trapezoid"]),
+    n_held=st.integers(0, 2),
+)
+def test_batch_equals_engine_on_random_states_and_decisions(seed, n, m, c, epochs, flight, n_held):
+    """Random scenarios, mid-episode states (reconfiguration), both flight models, deadlines, held-back
+    tasks: every field of every candidate equals the Python engine's (1e-9 relative)."""
+    rng = np.random.default_rng(seed)
+    sc = generate_scenario(rng, n, m, c)
+    base = _mid_state(sc, rng, flight, epochs)
+    held = set(rng.choice(base.unstarted, size=min(n_held, len(base.unstarted)), replace=False).tolist())
+    decs = [_random_decision(sc, rng) for _ in range(4)]
+    pend = [t for t in base.unstarted if t not in held]
+    rates = [allocate(sc, pending_loads(d, pend)).rates for d in decs]
+    res = BatchEvaluator(sc, base, exclude=held).decisions(decs, W, rates=rates, finish=True)
+    for k, (d, r) in enumerate(zip(decs, rates, strict=True)):
+        _assert_matches(res, k, _engine(sc, base, d, r, held))
+    if not held:  # default rates: allocate on the pending loads, as the env does
+        again = BatchEvaluator(sc, base).decisions(decs, W)
+        np.testing.assert_array_equal(again.objective, res.objective)
+
+
+@FAST
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 5), m=st.integers(1, 6), epochs=st.integers(0, 2))
+def test_rule_assignments_with_transmitter_rates_equal_the_engine(seed, n, m, epochs):
+    """Assignments under a rule table, rates per transmitter (RuleRates from TransmitterRates): the same
+    numbers as building each decision, allocating it on its pending loads and running the engine."""
+    rng = np.random.default_rng(seed)
+    sc = generate_scenario(rng, n, m, 0.5)
+    base = _mid_state(sc, rng, "constant", epochs)
+    rule = [STRONG_RULE, DecisionRule(), DecisionRule("scored", "local")][seed % 3]
+    topo, rows = rule.table(sc)
+    table = RuleTable(topo, rows)
+    rr = RuleRates.of_table(TransmitterRates(sc, topo), table, base.unstarted)
+    assigns = rng.integers(0, n, (5, m))
+    res = BatchEvaluator(sc, base).assignments(table, assigns, rr, W, finish=True)
+    for k, a in enumerate(assigns.tolist()):
+        dec = rule.build(sc, a)
+        _assert_matches(
+            res, k, _engine(sc, base, dec, allocate(sc, pending_loads(dec, base.unstarted)).rates)
+        )
+
+
+# ---------------------------------------------------------------------------------------------- rates
+@pytest.mark.parametrize("n, m", [(4, 5), (10, 12), (20, 30)])
+def test_transmitter_rates_equal_allocate(n, m):
+    """Both of allocate's paths (plain floats; numpy above 96 directed links at N = 20): the same numbers."""
+    rng = np.random.default_rng(n)
+    sc = generate_scenario(rng, n, m, 0.5)
+    for rule in (STRONG_RULE, DecisionRule()):
+        topo, _ = rule.table(sc)
+        tr = TransmitterRates(sc, topo)
+        assert tr.path == ("arrays" if 2 * len(topo) > 96 else "scalar")
+        for _ in range(6):
+            dec = rule.build(sc, rng.integers(0, n, m))
+            active = sorted(rng.choice(m, size=int(rng.integers(0, m + 1)), replace=False).tolist())
+            assert tr.rates(dec, active) == allocate(sc, pending_loads(dec, active)).rates
+            assert tr.rates(dec) == allocate(sc, dec).rates
+
+
+def test_transmitter_rates_without_links_and_row_lookup():
+    sc = generate_scenario(np.random.default_rng(1), 1, 3, 0.5)
+    tr = TransmitterRates(sc, ())
+    assert tr.rates(Decision((0, 0, 0), (), (((0, 1.0),),) * 3)) == {}
+    assert not tr.transmitter(0, []).any()
+
+
+# ---------------------------------------------------------------------------------------------- searches
+@pytest.mark.parametrize("seed", range(4))
+def test_searches_batch_equal_python_reference(seed):
+    """Oracle, assignment_values, local_assignment_values and LocalSearch: identical outputs with the batch
+    evaluator and the Python engine, at t = 0 and mid-episode (both flight models)."""
+    rng = np.random.default_rng(seed)
+    sc = generate_scenario(rng, 3 + seed % 2, 4, 0.4)
+    for tl in (None, _mid_state(sc, rng, "trapezoid" if seed % 2 else "constant", 1)):
+        for rule, rates in ((STRONG_RULE, "allocate"), (DecisionRule(), "estimate")):
+            a = Oracle(rule, rates=rates, evaluator="batch").decide(sc, tl)
+            b = Oracle(rule, rates=rates, evaluator="python").decide(sc, tl)
+            assert a == b
+        best_b, q_b = assignment_values(sc, tl, evaluator="batch")
+        best_p, q_p = assignment_values(sc, tl, evaluator="python")
+        assert best_b == best_p and np.array_equal(q_b, q_p, equal_nan=True)
+        out_b = local_assignment_values(sc, tl, evaluator="batch")
+        out_p = local_assignment_values(sc, tl, evaluator="python")
+        assert out_b[0] == out_p[0] and out_b[2] == out_p[2]
+        assert np.array_equal(out_b[1], out_p[1], equal_nan=True)
+        assert LocalSearch(evaluator="batch").decide(sc, tl) == LocalSearch(evaluator="python").decide(sc, tl)
+
+
+def test_oracle_parallel_batch_equals_serial():
+    sc = generate_scenario(np.random.default_rng(3), 3, 5, 0.3)
+    assert Oracle(STRONG_RULE, n_jobs=2).decide(sc) == Oracle(STRONG_RULE).decide(sc)
+
+
+@pytest.mark.parametrize(
+    "name, kw", [("greedy", {}), ("heft", {}), ("heft_all", {}), ("greedy", {"rates": "estimate"})]
+)
+def test_list_scheduling_batch_partial_equals_reference(name, kw):
+    """Greedy / HEFT with the batch partial evaluator: the reference evaluator's decisions, at t = 0 and
+    at every epoch of an episode."""
+    for seed in range(3):
+        sc = generate_scenario(np.random.default_rng([seed, 9]), 4, 7, 0.5)
+        tl = Timeline(sc)
+        while True:
+            a = make_method(name, evaluator="batch", **kw).decide(sc, tl)
+            b = make_method(name, evaluator="reference", **kw).decide(sc, tl)
+            assert a == b
+            tl.apply(a.assign, a.split, allocate(sc, pending_loads(a, tl.unstarted)).rates)
+            if tl.run(stop_at_epoch=True):
+                break
+
+
+# ---------------------------------------------------------------------------------------------- bad input
+def test_bad_inputs_are_named():
+    sc = generate_scenario(np.random.default_rng(0), 2, 2, 0.0)
+    with pytest.raises(ValueError, match="flight_model"):
+        BatchEvaluator(sc, flight_model="warp")
+    with pytest.raises(ValueError, match="evaluator"):
+        Oracle(evaluator="fast")
+    with pytest.raises(ValueError, match="evaluator"):
+        LocalSearch(evaluator="fast")
+    with pytest.raises(ValueError, match="evaluator"):
+        assignment_values(sc, evaluator="fast")
