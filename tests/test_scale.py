@@ -17,9 +17,10 @@ from hypothesis import strategies as st
 
 from dualgraph import generate_scenario
 from dualgraph.baselines import make_method, show_progress
-from dualgraph.baselines.base import Progress, _KktRates, _Partial, make_partial
+from dualgraph.baselines.base import Progress, _Partial, make_partial
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.physics.allocation import allocate
+from dualgraph.physics.allocation.incremental import TransmitterRates
 from dualgraph.physics.decision import Decision, mean_split_decision, pending_loads
 from dualgraph.physics.timeline import Timeline
 
@@ -71,33 +72,36 @@ def _episode(method, sc):
 )
 def test_incremental_evaluator_decides_as_the_reference(name, kwargs, n, m, c, seed):
     sc = generate_scenario(np.random.default_rng(seed), n, m, c)
-    fast = make_method(name, **kwargs)
-    ref = make_method(name, evaluator="reference", **kwargs)
-    assert _episode(fast, sc) == _episode(ref, sc)
+    fast = make_method(name, evaluator="incremental", **kwargs)
+    ref = _episode(make_method(name, evaluator="reference", **kwargs), sc)
+    assert _episode(fast, sc) == ref
+    assert _episode(make_method(name, **kwargs), sc) == ref  # the default: the batch evaluator
 
 
 @pytest.mark.parametrize("name", ["greedy", "heft"])
 def test_incremental_evaluator_with_many_links(name):
-    """N = 30: more than 96 directed links, so the rates come from _KktRates (checked against allocate)."""
+    """N = 30: more than 96 directed links, so the rates come from TransmitterRates (numpy path)."""
     sc = generate_scenario(np.random.default_rng(5), 30, 10, 0.4)
     topo, _ = DecisionRule().table(sc)
     part = make_partial("incremental", sc, None, topo, "allocate", "kkt")
-    assert isinstance(part, _Partial) and isinstance(part.kkt, _KktRates)
-    assert make_method(name).decide(sc) == make_method(name, evaluator="reference").decide(sc)
+    assert isinstance(part, _Partial) and isinstance(part.kkt, TransmitterRates)
+    assert part.kkt.path == "arrays"
+    ref = make_method(name, evaluator="reference").decide(sc)
+    assert make_method(name, evaluator="incremental").decide(sc) == ref
+    assert make_method(name).decide(sc) == ref
 
 
 def test_kkt_rates_reproduce_allocate():
     sc = generate_scenario(np.random.default_rng(2), 30, 15, 0.5)
     topo, rows = DecisionRule().table(sc)
-    fast = _KktRates(sc, topo)
+    fast = TransmitterRates(sc, topo)
     rng = np.random.default_rng(0)
     for _ in range(5):
         assign = rng.integers(0, sc.n_uavs, sc.n_tasks).tolist()
         split = [rows[m][i] for m, i in enumerate(assign)]
         active = sorted(rng.choice(sc.n_tasks, size=8, replace=False).tolist())
-        fast.prepare(assign, split, active)
-        want = allocate(sc, pending_loads(Decision(tuple(assign), topo, tuple(split)), active)).rates
-        assert fast.base_rates() == want
+        dec = Decision(tuple(assign), topo, tuple(split))
+        assert fast.rates(dec, active) == allocate(sc, pending_loads(dec, active)).rates
 
 
 @settings(max_examples=25, deadline=None)

@@ -19,11 +19,10 @@ from dualgraph.baselines.rules import (
     hold_back,
     pending_rates,
 )
-from dualgraph.physics.allocation import directed_links
-from dualgraph.physics.allocation.arrays import _SMALL_LINKS, DEFAULT_EPS, _finalize
-from dualgraph.physics.allocation.kkt import Segments, kkt_bandwidth
+from dualgraph.physics.allocation.arrays import _SMALL_LINKS
+from dualgraph.physics.allocation.incremental import TransmitterRates
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.scenario import Scenario, TaskCol, UavCol
+from dualgraph.physics.scenario import Scenario, TaskCol
 from dualgraph.physics.timeline import Timeline
 
 METHOD_NAMES = (
@@ -92,16 +91,17 @@ class _Partial(ReferencePartial):
       only for candidates tied at the least F_m;
     - **rates**: with many links (the numpy path of ``allocate``) the load-independent bandwidth optimum is
       solved once per decision and only the load-dependent residual step runs per candidate
-      (:class:`_KktRates`, the same functions on the same arrays; checked against ``allocate`` once).
+      (:class:`~dualgraph.physics.allocation.incremental.TransmitterRates`: a candidate changes only its own
+      UAV's out-link loads, so only that transmitter's row is computed; the same numbers as ``allocate``).
     """
 
     def __init__(
         self, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
     ):
         super().__init__(scenario, timeline, topo, rates, allocator)
-        self.kkt: _KktRates | None = None
+        self.kkt: TransmitterRates | None = None
         if self.est is None and allocator == "kkt" and 2 * len(topo) > _SMALL_LINKS:
-            self.kkt = _KktRates.checked(self)
+            self.kkt = TransmitterRates(scenario, topo)
         by_tx: dict[int, list[tuple[int, int]]] = {}
         for i, j in topo:
             by_tx.setdefault(i, []).append((i, j))
@@ -109,6 +109,11 @@ class _Partial(ReferencePartial):
         self._others = {  # per UAV i: the directed links of the other transmitters
             i: [k for t, ks in by_tx.items() if t != i for k in ks] for i in range(scenario.n_uavs)
         }
+
+    def _as_dict(self, rows: Sequence[np.ndarray]) -> dict[tuple[int, int], float]:
+        """Rate rows per transmitter as the ``{(i, j): rate}`` map of the retained directed links."""
+        out_links = self.kkt.out  # type: ignore[union-attr]
+        return {(i, j): float(rows[i][j]) for i in range(self.sc.n_uavs) for j in out_links[i]}
 
     def _rates(self, active: Sequence[int]) -> dict[tuple[int, int], float]:
         if self.est is not None:
@@ -125,8 +130,12 @@ class _Partial(ReferencePartial):
     def _prepare(self, m: int) -> None:
         """The committed tasks' run (m held back), paused and forked at every time a candidate needs."""
         if self.kkt is not None:
-            self.kkt.prepare(self.assign, self.split, self.active)
-            self._rates0 = self.kkt.base_rates()
+            by: dict[int, list[tuple[int, Row]]] = {}
+            for a in sorted(self.active):
+                by.setdefault(self.assign[a], []).append((a, self.split[a]))
+            self._by_tx = by
+            self._rows0 = [self.kkt.transmitter(i, by.get(i, [])) for i in range(self.sc.n_uavs)]
+            self._rates0 = self._as_dict(self._rows0)
         else:
             self._rates0 = self._rates(self.active)
         full = self._base_run(self._rates0)
@@ -155,8 +164,10 @@ class _Partial(ReferencePartial):
         on UAV i (or earlier) if only UAV i's links changed."""
         if self.est is not None:
             return self.est, self._t_m
-        if self.kkt is not None:
-            rates, same, others = self.kkt.candidate(m, i, row)
+        if self.kkt is not None:  # only UAV i's out-link loads change: only its row is allocated
+            new = self.kkt.transmitter(i, sorted([*self._by_tx.get(i, []), (m, row)]))
+            same, others = bool(np.array_equal(new, self._rows0[i])), True
+            rates = self._rates0 if same else self._as_dict([*self._rows0[:i], new, *self._rows0[i + 1 :]])
         else:
             old = self.assign[m], self.split[m]
             self.assign[m], self.split[m] = i, row
@@ -214,8 +225,7 @@ class _Partial(ReferencePartial):
             if bound > least:
                 break
             i, row = options[k]
-            as_dict = rates if isinstance(rates, dict) else self.kkt.as_dict(rates)  # type: ignore[union-attr]
-            tl = self._simulate(m, i, row, as_dict, pause, least)
+            tl = self._simulate(m, i, row, rates, pause, least)
             f = tl.finish[m]
             if f is None:  # stopped past the least F_m found: this one is later
                 continue
@@ -244,8 +254,6 @@ class _BatchPartial(ReferencePartial):
     def __init__(
         self, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
     ):
-        from dualgraph.physics.allocation.incremental import TransmitterRates
-
         super().__init__(scenario, timeline, topo, rates, allocator)
         self.tr = TransmitterRates(scenario, topo) if self.est is None and allocator == "kkt" else None
         self._tx_rows: dict[int, np.ndarray] = {}  # committed rate row per transmitter
@@ -297,91 +305,6 @@ class _BatchPartial(ReferencePartial):
     def commit(self, m: int, i: int, row: Row) -> None:
         super().commit(m, i, row)
         self._tx_rows.pop(i, None)
-
-
-class _KktRates:
-    """``allocate(scenario, pending_loads(decision, active), "kkt").rates`` for the partial decisions of one
-    topology with more than ``_SMALL_LINKS`` directed links (``allocate``'s numpy path): the same
-    ``link_loads`` product on the same matrices and the same ``_finalize`` on the same arrays, with the
-    bandwidth optimum (which does not depend on the loads) solved once, and the load matrices of the
-    committed tasks built once per placed task (a candidate changes its own row only)."""
-
-    def __init__(self, scenario: Scenario, topo: Pairs):
-        self.sc = scenario
-        links = directed_links(Decision((), topo, ()))
-        i, j = links[:, 0], links[:, 1]
-        self.i, self.j = i, j
-        self.keys = list(zip(i.tolist(), j.tolist(), strict=True))
-        ua, prm = scenario.uav_array, scenario.params
-        g = np.asarray(scenario.eq_gain_matrix[i, j], dtype=float).reshape(-1)
-        tx = np.asarray(i).reshape(-1)
-        self.order = np.argsort(tx, kind="stable")
-        self.gs = g[self.order]
-        self.sg = Segments(tx[self.order].astype(int), ua[:, UavCol.B_MAX], ua[:, UavCol.P_MAX])
-        self.n0, self.r_min = prm.N0, prm.R_min
-        self.b, _ = kkt_bandwidth(self.gs, self.sg, self.n0, self.r_min)
-        self.inv = np.empty(len(g), dtype=int)
-        self.inv[self.order] = np.arange(len(g))
-        self.data = scenario.task_array[:, TaskCol.DATA]
-        self.others = {u: i != u for u in range(scenario.n_uavs)}  # links of the other transmitters
-
-    @classmethod
-    def checked(cls, part: ReferencePartial) -> _KktRates | None:
-        """An instance for ``part``'s topology if it reproduces ``allocate`` on the committed state."""
-        fast = cls(part.sc, part.topo)
-        dec = Decision(tuple(part.assign), part.topo, tuple(part.split))
-        try:
-            fast.prepare(part.assign, part.split, part.active)
-            same = fast.base_rates() == pending_rates(part.sc, dec, part.active)
-        except (ValueError, FloatingPointError):  # pragma: no cover - unusual inputs: allocate decides
-            same = False
-        return fast if same else None
-
-    def _loads(self, y: np.ndarray, x: np.ndarray) -> np.ndarray:
-        d = y.T @ (x * self.data[:, None])  # link_loads
-        np.fill_diagonal(d, 0.0)
-        return np.asarray(d[self.i, self.j], dtype=float).reshape(-1)
-
-    def _rates(self, loads: np.ndarray) -> np.ndarray:
-        out = _finalize(self.b, self.gs, loads[self.order], self.sg, self.n0, self.r_min, DEFAULT_EPS)
-        return out[2][self.inv]
-
-    def prepare(self, assign: Sequence[int], split: Sequence[Row], active: Sequence[int]) -> None:
-        """The committed state: one-hot assignment ``y`` and split matrix ``x`` as ``link_loads`` builds them
-        for ``pending_loads(decision, active)`` (inactive tasks local), and its loads and rates."""
-        n, m = self.sc.n_uavs, self.sc.n_tasks
-        keep = set(active)
-        y = np.zeros((m, n))
-        y[np.arange(m), np.asarray(assign, dtype=int)] = 1.0
-        x = np.zeros((m, n))
-        for t in range(m):
-            for j, v in split[t] if t in keep else ((assign[t], 1.0),):
-                x[t, j] += v
-        self.y0, self.x0 = y, x
-        self.loads0 = self._loads(y, x)
-        self.r0 = self._rates(self.loads0)
-
-    def base_rates(self) -> dict:
-        return self.as_dict(self.r0)
-
-    def as_dict(self, r: np.ndarray) -> dict:
-        return dict(zip(self.keys, r.tolist(), strict=True))
-
-    def candidate(self, m: int, i: int, row: Row) -> tuple[np.ndarray, bool, bool]:
-        """Rates (in link order) with task m active on UAV i, whether they equal the committed ones, and
-        whether the other transmitters' rates do."""
-        y, x = self.y0.copy(), self.x0.copy()
-        y[m] = 0.0
-        y[m, i] = 1.0
-        x[m] = 0.0
-        for j, v in row:
-            x[m, j] += v
-        loads = self._loads(y, x)
-        if np.array_equal(loads, self.loads0):  # same inputs, same rates (e.g. a local split row)
-            return self.r0, True, True
-        r = self._rates(loads)
-        mask = self.others[i]
-        return r, bool(np.array_equal(r, self.r0)), bool(np.array_equal(r[mask], self.r0[mask]))
 
 
 class Progress:
