@@ -7,17 +7,20 @@ Commands:
 - ``bench`` (default): on generated scenarios of each size (t = 0, seed 0, complexity 0.5)
 
   * ``cand/s``: the single-task moves of one local-search sweep around HEFT's assignment under the
-    reference oracle's rule (every candidate link, ``aware`` split), each scored to the end with its
-    allocated rates, by the Python engine (fork, apply, run, outcome; rates from the transmitter cache) and
-    by :class:`dualgraph.physics.timeline.batch.BatchEvaluator` (rates from
-    :class:`dualgraph.physics.allocation.incremental.TransmitterRates`, cache cleared per repeat);
-  * ``local_search s``: one ``LocalSearch.decide`` (HEFT start included), batch path; with ``--python``
-    also the Python path (minutes at 20 x 50);
-  * ``oracle s``: one ``Oracle`` decision (the reference rule) at N = 5, M = 6;
-  * ``labels/s``: labelled states per second of :func:`dualgraph.rl.imitation.label_state` on the states
-    of oracle-played episodes at N = 5 (exhaustive labels at M = 5, local labels at M = 6).
+    reference oracle's rule (every candidate link, ``aware`` split; the first ``--cap``), each scored to
+    the end with its allocated rates by the Python engine (fork, apply, run, outcome; rates from the
+    oracle's transmitter cache) and by :class:`dualgraph.physics.timeline.batch.BatchEvaluator` (rates
+    from :class:`dualgraph.physics.allocation.incremental.TransmitterRates`); both start each repeat with
+    an empty rate cache; the scenario's load-independent set-up is done once before, as in a search;
+  * ``local_search s``: one ``LocalSearch.decide`` (HEFT start included) with the batch evaluator and,
+    up to ``--python-max`` = N x M, with the Python engine (the same decision, asserted);
+  * ``oracle``: one ``Oracle`` decision (the reference rule) at N = 5, M = 6, both evaluators;
+  * ``labels/s``: labelled states per second of the imitation labels
+    (:func:`dualgraph.rl.imitation.label_state`'s calls) on the states of label-played episodes at N = 5:
+    exhaustive labels at M = 5, local labels (``exhaustive_upto`` 4, ``refine`` 1) at M = 6, both
+    evaluators (identical labels, checked).
 
-  Medians of ``--repeats``.
+  CPU seconds of this process (the machine may be shared), medians of ``--repeats``.
 - ``fingerprint``: SHA-256 over the outputs of ``Oracle``, ``assignment_values``,
   ``local_assignment_values`` and ``LocalSearch`` (assignments, Q tables as float hex, simulation counts) at
   t = 0 and at every reconfiguration epoch of an oracle-played episode on a fixed set of small scenarios.
@@ -26,7 +29,7 @@ Commands:
 Usage::
 
     python scripts/bench_search.py bench --sizes 5x6,10x20,20x50,50x100 --repeats 3
-    python scripts/bench_search.py fingerprint --count 12
+    python scripts/bench_search.py fingerprint --count 40
 """
 
 from __future__ import annotations
@@ -105,11 +108,6 @@ def _timed(fn, repeats: int) -> tuple[float, float, object]:
     return statistics.median(walls), statistics.median(cpus), out
 
 
-def _fresh(sc) -> None:
-    """Forget the per-scenario caches of the searches (rule tables, transmitter rates, batch constants)."""
-    sc.__dict__.get("_memo", {}).clear()
-
-
 def sweep(sc, cap: int):
     """The job, HEFT's assignment (reference rule) and the first ``cap`` single-task moves from it."""
     from dualgraph.baselines.heft import HEFT
@@ -132,10 +130,10 @@ def bench_candidates(sc, repeats: int, cap: int) -> tuple[float, float]:
         return _Scorer(job, "python").scores(moves)
 
     def batch():
-        _fresh(sc)
-        scorer = _Scorer(job, "batch")
+        scorer = _Scorer(job, "batch")  # a fresh rate cache; the scenario's tables stay memoised
         return scorer.scores(moves, scorer.move_indices(cur, moves))
 
+    batch()  # per-scenario set-up (rule table, load-independent allocation, kernel constants) once
     _, c_py, ref = _timed(python, max(1, repeats // 2))
     _, c_b, got = _timed(batch, repeats)
     assert all(np.array_equal(a, b) for a, b in zip(ref, got, strict=True)), "batch != python"  # type: ignore[arg-type]

@@ -28,6 +28,7 @@ from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTabl
 
 EVALUATORS = ("batch", "python")  # the compiled batch evaluator (default), the Python engine (reference)
 _CHUNK = 1 << 15  # candidates per batch of the exhaustive enumeration
+_AHEAD = 1 << 14  # local search: most candidates scored ahead for the refinements
 
 
 # ---------------------------------------------------------------------------------------------- oracle
@@ -348,23 +349,27 @@ def local_assignment_values(
     seen: dict[tuple[int, ...], tuple[float, float]] = {}
     best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}  # (m, i): first best
 
-    def values(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
-        """Score the unseen ``cands`` (moves from ``base`` if given) in one batch; ``seen`` keeps them in
-        the given order (the order one evaluation after the other would insert them)."""
-        new = list(dict.fromkeys(a for a in cands if a not in seen))
+    scored: dict[tuple[int, ...], tuple[float, float]] = {}  # every assignment scored (also ahead)
+
+    def score(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Score the ``cands`` not scored yet in one batch (``base``: they are moves from it)."""
+        new = list(dict.fromkeys(a for a in cands if a not in scored))
         if new:
             arr = np.asarray(new, dtype=np.int64)
             idx = None
-            if (
-                base is not None
-                and scorer.evaluator == "batch"
-                and scorer.est is None
-                and len(job.pending) > 62
-            ):
+            big = len(job.pending) > 62  # beyond bit masks: rate rows of the moves one by one
+            if base is not None and big and scorer.evaluator == "batch" and scorer.est is None:
                 idx = scorer.move_indices(base, arr)
             negobj, span = scorer.scores(arr, idx)
-            for a, v in zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True):
-                seen[a] = v
+            scored.update(zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True))
+
+    def values(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Evaluate ``cands``: ``seen`` takes the new ones in the given order (the order one evaluation
+        after the other would insert them), with their scores."""
+        score(cands, base)
+        for a in cands:
+            if a not in seen:
+                v = seen[a] = scored[a]
                 for m in job.pending:
                     b = best_at.get((m, a[m]))
                     if b is None or v < b[0]:
@@ -414,6 +419,20 @@ def local_assignment_values(
     for cur in dict.fromkeys(firsts):  # each distinct start once, in order
         descend(cur, max_sweeps, job.pending)
     if refine and len(job.pending) > 1:
+        # score ahead, in one batch, the first sweep of every (m, i) refinement from its start as it is
+        # now (most starts coincide); the refinements below then run in order as before, and ``seen``
+        # (what they evaluate, in order) is unchanged: scoring ahead only moves work into fewer batches
+        ahead = {}
+        for m in job.pending:
+            for i in range(n):
+                cur = best_with(m, i)
+                for k in job.pending:
+                    if k != m:
+                        for u in range(n):
+                            if u != cur[k]:
+                                ahead[cur[:k] + (u,) + cur[k + 1 :]] = None
+        if len(ahead) <= _AHEAD:
+            score(list(ahead))
         for m in job.pending:
             others = [k for k in job.pending if k != m]
             for i in range(n):

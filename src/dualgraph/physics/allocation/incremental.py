@@ -13,10 +13,13 @@ decisions of one topology (the oracle, local search, the list-scheduling baselin
 
 from __future__ import annotations
 
+import math
+import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 from dualgraph.physics.allocation import arrays
 from dualgraph.physics.allocation.arrays import DEFAULT_EPS, finalize_base, finalize_loads
@@ -31,6 +34,82 @@ if TYPE_CHECKING:
 Row = tuple[tuple[int, float], ...]
 
 
+@njit(cache=True)
+def _finalize_many(
+    key_tx, e_ptr, e_t, e_j, e_x, data, pos, span0, span1, b, p, g, b_res, p_res, n0, eps, scalar, loads,
+    out_b, out_arg,
+):  # fmt: skip
+    """Per key q (transmitter ``key_tx[q]`` sensing the tasks of entries ``e_ptr[q]:e_ptr[q + 1]``, each
+    ``(task, j, x)`` in task order): the final bandwidth and ``1 + p g / (N0 b)`` of every out-link of the
+    transmitter (eqs. eqResidualDistribution, eqScaCommRate before the logarithm), with the operations of
+    :func:`~dualgraph.physics.allocation.kkt.scalar_finalize` (``scalar``: loads summed here in task
+    order, as ``allocate``'s plain-float path does) or of :func:`~dualgraph.physics.allocation.arrays.
+    finalize_loads` (loads given per link, from the ``link_loads`` product). Links of transmitter i:
+    ``span0[i]:span1[i]``; ``pos[i, j]``: the link ``(i, j)`` or -1; ``b``, ``p``, ``g`` per link, ``b_res``,
+    ``p_res`` per transmitter."""
+    for q in range(key_tx.shape[0]):
+        i = key_tx[q]
+        s0, s1 = span0[i], span1[i]
+        if scalar:
+            for lk in range(s0, s1):
+                loads[q, lk - s0] = 0.0
+            for e in range(e_ptr[q], e_ptr[q + 1]):
+                j = e_j[e]
+                if j != i:
+                    lk = pos[i, j]
+                    if lk >= 0:
+                        loads[q, lk - s0] = loads[q, lk - s0] + e_x[e] * data[e_t[e]]
+        denom = 0.0  # the sum of w = D g over the data links, in link order (0 + w: exact)
+        for lk in range(s0, s1):
+            d = loads[q, lk - s0]
+            if d > 0:
+                denom += d * g[lk]
+        denom += eps
+        for lk in range(s0, s1):
+            d = loads[q, lk - s0]
+            bb, pp = b[lk], p[lk]
+            if scalar:
+                if d > 0:
+                    share = d * g[lk] / denom
+                    bb, pp = bb + b_res[i] * share, pp + p_res[i] * share
+            else:  # numpy: every link gets b + b_res * share, share 0 unless w > 0
+                w = d * g[lk] if d > 0 else 0.0
+                share = w / denom if w > 0 else 0.0
+                bb, pp = bb + b_res[i] * share, pp + p_res[i] * share
+            out_b[q, lk - s0] = bb
+            arg = 1.0 + pp * g[lk] / (n0 * bb)
+            out_arg[q, lk - s0] = bb * math.log2(arg) if scalar else arg  # numpy's log2 for the arrays path
+
+
+@njit(cache=True)
+def _entries(tx, masks, pending, n, row_ptr, row_j, row_x):
+    """The ``(task, j, x)`` entries (CSR by key) of keys ``(tx[q], masks[q])`` under a rule table: bit a of
+    the mask is pending task ``pending[a]`` (increasing), its split row the table's row ``m N + i``."""
+    k = tx.shape[0]
+    cnt = 0
+    for q in range(k):
+        for a in range(pending.shape[0]):
+            if (masks[q] >> a) & 1:
+                r = pending[a] * n + tx[q]
+                cnt += row_ptr[r + 1] - row_ptr[r]
+    e_ptr = np.empty(k + 1, np.int64)
+    e_t = np.empty(cnt, np.int64)
+    e_j = np.empty(cnt, np.int64)
+    e_x = np.empty(cnt)
+    c = 0
+    for q in range(k):
+        e_ptr[q] = c
+        for a in range(pending.shape[0]):
+            if (masks[q] >> a) & 1:
+                m = pending[a]
+                r = m * n + tx[q]
+                for e in range(row_ptr[r], row_ptr[r + 1]):
+                    e_t[c], e_j[c], e_x[c] = m, row_j[e], row_x[e]
+                    c += 1
+    e_ptr[k] = c
+    return e_ptr, e_t, e_j, e_x
+
+
 class TransmitterRates:
     """``allocate(scenario, decision, "kkt").rates`` per transmitter for decisions over ``topology``.
 
@@ -42,7 +121,7 @@ class TransmitterRates:
     inputs where neither applies (then every call runs :func:`allocate`, same numbers, no speed-up).
     """
 
-    def __init__(self, scenario: Scenario, topology: Sequence[tuple[int, int]]):
+    def __init__(self, scenario: Scenario, topology: Sequence[tuple[int, int]]):  # noqa: C901
         from dualgraph.physics.allocation import _prepare, _Static, directed_links
         from dualgraph.physics.decision import Decision
 
@@ -94,6 +173,31 @@ class TransmitterRates:
                 p, b_res, p_res, _, _ = finalize_base(b, g, sg, self.n0, self.r_min)
                 self._arr = (b, p, g, b_res[sg.seg], p_res[sg.seg])
                 self.path = "arrays"
+        # the compiled residual step (many transmitter rows at once): per-link b, p, g, per-UAV residuals
+        self._pos = np.full((n, n), -1, dtype=np.int64)
+        for k, (i, j) in enumerate(self.keys):
+            self._pos[i, j] = k
+        self._span = (
+            np.asarray([a for a, _ in self.span], np.int64),
+            np.asarray([z for _, z in self.span], np.int64),
+        )
+        self._deg = max((len(o) for o in self.out), default=0)
+        self._res = np.zeros(n), np.zeros(n)
+        if self.path == "scalar":
+            bl, pl, gl = np.zeros(n_links), np.zeros(n_links), np.zeros(n_links)
+            for i, ((bs, ps, _, _, b_res, p_res, _), gs) in self._scalar.items():
+                s0, s1 = self.span[i]
+                bl[s0:s1], pl[s0:s1], gl[s0:s1] = bs, ps, gs
+                self._res[0][i], self._res[1][i] = b_res, p_res
+            self._links = (bl, pl, gl)
+        elif self.path == "arrays":
+            b, p, g, br, pr = self._arr
+            self._links = (b, p, g)
+            for i, (s0, s1) in enumerate(self.span):
+                if s1 > s0:
+                    self._res[0][i], self._res[1][i] = br[s0], pr[s0]
+        # plain-float sums are sequential before Python 3.12 (compensated from 3.12 on: no compiled path)
+        self.compiled = self.path == "arrays" or (self.path == "scalar" and sys.version_info < (3, 12))
 
     # ------------------------------------------------------------------ loads
     def loads(self, i: int, rows: Sequence[tuple[int, Row]]) -> list[float]:
@@ -150,6 +254,86 @@ class TransmitterRates:
         b, p, g, br, pr = (v[s:e] for v in self._arr)
         seg = np.zeros(e - s, dtype=np.intp)
         out[nbrs] = finalize_loads(b, p, g, np.asarray(ds), br, pr, seg, 1, self.n0, self.eps)[2]
+        return out
+
+    def many(self, keys: Sequence[tuple[int, Sequence[tuple[int, Row]]]]) -> np.ndarray:
+        """:meth:`transmitter` for many ``(i, rows)`` keys at once, ``[K, N]`` (rows in task order): the
+        residual step compiled (:func:`_finalize_many`, the same operations in the same order)."""
+        if not self.compiled or not keys:
+            out = np.zeros((len(keys), self.n_uavs))
+            for q, (i, rows) in enumerate(keys):
+                out[q] = self.transmitter(i, rows)
+            return out
+        ptr, ts, js, xs = [0], [], [], []
+        for _, rows in keys:
+            for t, row in rows:
+                for j, x in row:
+                    ts.append(t)
+                    js.append(j)
+                    xs.append(x)
+            ptr.append(len(ts))
+        tx = np.asarray([i for i, _ in keys], dtype=np.int64)
+        entries = (np.asarray(ptr, np.int64), np.asarray(ts, np.int64), np.asarray(js, np.int64))
+        loads = None if self.path == "scalar" else [self.loads(i, rows) for i, rows in keys]
+        return self._finalize(tx, (*entries, np.asarray(xs, dtype=float)), loads)
+
+    def many_masks(
+        self, tx: np.ndarray, masks: np.ndarray, pending: Sequence[int], table: tuple
+    ) -> np.ndarray:
+        """:meth:`many` for keys ``(tx[q], masks[q])`` of a rule table (``table``: the
+        :class:`~dualgraph.physics.timeline.batch.RowStore` arrays, row ``m N + i``; bit a: pending task
+        ``pending[a]``, increasing)."""
+        n, m = self.n_uavs, self.sc.n_tasks
+        pend = np.asarray(pending, dtype=np.int64)
+        tx = np.asarray(tx, np.int64)
+        entries = _entries(tx, np.asarray(masks, np.int64), pend, n, *table)
+        loads = None
+        if self.path == "arrays":  # link_loads' product per key, on the table's rows for transmitter i
+            ptr, row_j, row_x = table
+            zs: dict[int, np.ndarray] = {}
+            loads = []
+            for i, mk in zip(tx.tolist(), np.asarray(masks).tolist(), strict=True):
+                z = zs.get(i)
+                if z is None:  # the split matrix of every task sensed by i (np.add.at: 0 + x), times L_m
+                    x = np.zeros((m, n))
+                    r = np.arange(m) * n + i
+                    idx = np.concatenate([np.arange(ptr[a], ptr[a + 1]) for a in r])
+                    np.add.at(x, (np.repeat(np.arange(m), ptr[r + 1] - ptr[r]), row_j[idx]), row_x[idx])
+                    z = zs[i] = x * self.data[:, None]
+                y = np.zeros((m, n))
+                y[[t for a, t in enumerate(pending) if mk >> a & 1], i] = 1.0
+                loads.append((y.T @ z)[i, self.out[i]].tolist())
+        return self._finalize(tx, entries, loads)
+
+    def _finalize(self, tx: np.ndarray, entries: tuple, loads: list | None) -> np.ndarray:
+        k, n = len(tx), self.n_uavs
+        out = np.zeros((k, n))
+        if not self.compiled:  # pragma: no cover - Python >= 3.12: the per-key path
+            ptr, ts, js, xs = entries
+            for q, i in enumerate(tx.tolist()):
+                rows: dict[int, list] = {}
+                for e in range(int(ptr[q]), int(ptr[q + 1])):
+                    rows.setdefault(int(ts[e]), []).append((int(js[e]), float(xs[e])))
+                out[q] = self.transmitter(i, sorted((t, tuple(r)) for t, r in rows.items()))
+            return out
+        buf = np.zeros((k, max(self._deg, 1)))
+        scalar = self.path == "scalar"
+        if not scalar:
+            for q, i in enumerate(tx.tolist()):
+                if self.out[i]:
+                    buf[q, : len(self.out[i])] = loads[q]  # type: ignore[index]
+        out_b, out_r = np.empty_like(buf), np.empty_like(buf)
+        _finalize_many(
+            tx, *entries, self.data, self._pos, *self._span, *self._links, *self._res, self.n0, self.eps,
+            scalar, buf, out_b, out_r,
+        )  # fmt: skip
+        if not scalar:  # rate(): b log2(1 + p g / (N0 b)), 0 where b = 0, with numpy's log2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out_r = np.where(out_b > 0, out_b * np.log2(out_r), 0.0)
+        for q, i in enumerate(tx.tolist()):
+            nb = self.out[i]
+            if nb:
+                out[q, nb] = out_r[q, : len(nb)]
         return out
 
     def rates(self, decision: Decision, active: Sequence[int] | None = None) -> dict[tuple[int, int], float]:

@@ -123,10 +123,17 @@ class RuleRates:
     the tasks i senses (the allocation decomposes by transmitter; tested), so ``N 2^P`` transmitter
     allocations cover all ``N^P`` assignments. ``transmitter(i, tasks)`` gives the row ``[N]`` (e.g.
     :meth:`TransmitterRates.transmitter` on those tasks' split rows); :attr:`matrix` holds one row per key
-    seen, :meth:`index` its row id."""
+    seen, :meth:`index` its row id. ``batch(tx, masks)`` (optional) computes the rows of many keys at once,
+    each transmitter's tasks as a bit mask over the pending tasks (:meth:`TransmitterRates.many_masks`)."""
 
-    def __init__(self, transmitter: Callable[[int, tuple[int, ...]], np.ndarray], n_uavs: int, pending):
-        self.transmitter, self.n_uavs = transmitter, n_uavs
+    def __init__(
+        self,
+        transmitter: Callable[[int, tuple[int, ...]], np.ndarray],
+        n_uavs: int,
+        pending,
+        batch: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    ):
+        self.transmitter, self.n_uavs, self.batch = transmitter, n_uavs, batch
         self.pending = tuple(pending)
         self._index: dict[tuple[int, tuple[int, ...]], int] = {}
         self._masks: dict[tuple[int, int], int] = {}
@@ -137,21 +144,29 @@ class RuleRates:
     def of_table(cls, rates: TransmitterRates, table: RuleTable, pending) -> RuleRates:
         """Rows from :class:`TransmitterRates` on the rule table's split rows ``rows[m][i]``."""
         rows = table.rows
-        return cls(
-            lambda i, tasks: rates.transmitter(i, [(m, rows[m][i]) for m in tasks]), rates.n_uavs, pending
-        )
+
+        def one(i: int, tasks: tuple[int, ...]) -> np.ndarray:
+            return rates.transmitter(i, [(m, rows[m][i]) for m in tasks])
+
+        def batch(tx: np.ndarray, masks: np.ndarray) -> np.ndarray:
+            return rates.many_masks(tx, masks, pending, table.arrays)
+
+        return cls(one, rates.n_uavs, pending, batch)
 
     def index(self, i: int, tasks: tuple[int, ...]) -> int:
         """The row id of transmitter i's rates when it senses the pending ``tasks`` (increasing)."""
         key = (i, tasks)
         r = self._index.get(key)
         if r is None:
-            vec = self.transmitter(i, tasks)
-            if self._n == len(self._buf):
-                self._buf = np.concatenate([self._buf, np.zeros_like(self._buf)])
-            self._buf[self._n] = vec
-            r = self._index[key] = self._n
-            self._n += 1
+            r = self._store(key, self.transmitter(i, tasks))
+        return r
+
+    def _store(self, key: tuple[int, tuple[int, ...]], vec: np.ndarray) -> int:
+        while self._n >= len(self._buf):
+            self._buf = np.concatenate([self._buf, np.zeros_like(self._buf)])
+        self._buf[self._n] = vec
+        r = self._index[key] = self._n
+        self._n += 1
         return r
 
     def indices(self, assign: Sequence[int]) -> list[int]:
@@ -175,6 +190,27 @@ class RuleRates:
         sub = assigns[:, list(self.pending)]  # [K, P]
         bits = np.left_shift(1, np.arange(p, dtype=np.int64))
         masks = ((sub[:, :, None] == np.arange(n)[None, None, :]) * bits[None, :, None]).sum(axis=1)  # [K, N]
+        if self.batch is not None:  # the keys not seen yet, in one call
+            small = k * n <= 4096  # a dict pass over the masks; np.unique per transmitter above
+            if small:
+                todo = dict.fromkeys((i, mk) for row in masks.tolist() for i, mk in enumerate(row))
+            else:
+                cols = [np.unique(masks[:, i], return_inverse=True) for i in range(n)]
+                todo = {(i, mk): None for i, (u, _) in enumerate(cols) for mk in u.tolist()}
+            need = [im for im in todo if im not in self._masks]
+            if need:
+                tx_m = np.asarray(need, dtype=np.int64).reshape(-1, 2)
+                for (i, mk), vec in zip(need, self.batch(tx_m[:, 0], tx_m[:, 1]), strict=True):
+                    self._masks[(i, mk)] = self._store(("mask", i, mk), vec)  # type: ignore[arg-type]
+            if small:
+                get = self._masks.__getitem__
+                flat = [get((i, mk)) for row in masks.tolist() for i, mk in enumerate(row)]
+                out[:] = np.asarray(flat, dtype=np.int64).reshape(k, n)
+            else:
+                for i, (u, inv) in enumerate(cols):
+                    ids = np.asarray([self._masks[(i, mk)] for mk in u.tolist()], dtype=np.int64)
+                    out[:, i] = ids[inv.reshape(-1)]
+            return out
         get, flat = self._masks.get, []
         for row in masks.tolist():
             for i, mk in enumerate(row):
@@ -183,11 +219,13 @@ class RuleRates:
         out[:] = np.asarray(flat, dtype=np.int64).reshape(k, n)
         return out
 
+    def _tasks(self, mask: int) -> tuple[int, ...]:
+        return tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
+
     def _by_mask(self, i: int, mask: int) -> int:
         r = self._masks.get((i, mask))
         if r is None:
-            tasks = tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
-            r = self._masks[(i, mask)] = self.index(i, tasks)
+            r = self._masks[(i, mask)] = self.index(i, self._tasks(mask))
         return r
 
     @property
