@@ -17,13 +17,12 @@ from dualgraph.baselines.rules import (
     Pairs,
     Row,
     estimate_rates,
-    fork_timeline,
     pending_rates,
 )
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.objective import DEFAULT_WEIGHTS, objective
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key, rank_order
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline import Timeline, hold
 from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTable
 
 EVALUATORS = ("batch", "python")  # the compiled batch evaluator (default), the Python engine (reference)
@@ -91,15 +90,9 @@ class _RateCache:
 
 
 def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est: dict | None = None):
-    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, simulated to the end."""
-    tl = fork_timeline(job.base)
-    tl.apply(
-        assign,
-        [job.rows[m][i] for m, i in enumerate(assign)],
-        est if est is not None else cache.rates(assign),
-    )
-    tl.run()
-    return tl.outcome()
+    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, held to the end."""
+    rates = est if est is not None else cache.rates(assign)
+    return hold(job.scenario, job.base, _decision(job.topo, job.rows, assign), rates=rates)
 
 
 class _Scorer:
@@ -171,7 +164,7 @@ class _Scorer:
             negobj, span = np.empty(len(assigns)), np.empty(len(assigns))
             for k, a in enumerate(assigns.tolist()):
                 out = _play_assign(self.job, a, self.cache, self.est)
-                negobj[k], span[k] = -objective(out, *self.w), out.makespan
+                negobj[k], span[k] = rank_key(out, *self.w)
             return negobj, span
         rates = self.est if self.est is not None else self.rr
         res = self.batch.assignments(self.table, assigns, rates, self.w, rate_idx=rate_idx)
@@ -198,7 +191,7 @@ def _oracle_chunk(job: _OracleJob, start: int, stop: int, evaluator: str = "batc
     negobj, span = _Scorer(job, evaluator).enumeration(start, stop)
     if stop <= start:
         return (math.inf, math.inf, -1)
-    best = int(np.lexsort((np.arange(stop - start), span, negobj))[0])
+    best = int(rank_order(-negobj, span)[0])  # the objective's ranking, ties to the lower k
     return (float(negobj[best]), float(span[best]), start + best)
 
 
@@ -302,12 +295,11 @@ def assignment_values(
     n, p = scenario.n_uavs, len(pending)
     negobj, span = _Scorer(job, evaluator).enumeration(0, n**p)
     obj = -negobj
-    order = np.lexsort((np.arange(n**p), span, -obj))  # the oracle's key: objective, makespan, index
     q = np.full((scenario.n_tasks, n), np.nan)
     table = obj.reshape((n,) * p)
     for a, m in enumerate(pending):
         q[m] = table.max(axis=tuple(b for b in range(p) if b != a)) if p > 1 else table
-    return job.assign(int(order[0])), q
+    return job.assign(int(rank_order(obj, span)[0])), q  # the oracle's ranking: objective, makespan, index
 
 
 def local_assignment_values(
@@ -330,12 +322,12 @@ def local_assignment_values(
     is the best objective over every assignment *evaluated* with ``Y_m = i``: a max over a subset of the
     exhaustive one, so it never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep
     around the local optimum evaluates every single move, so each pending row is filled. Returns
-    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's key
-    (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for
-    each (m, i), up to ``refine`` sweeps of the same local search over the other tasks with ``Y_m = i``
-    pinned, from the best evaluated assignment with ``Y_m = i``. About
-    ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``; each sweep's
-    moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
+    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's ranking
+    (:func:`~dualgraph.physics.objective.rank_key`: objective, then makespan, then first evaluated).
+    ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the same local
+    search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
+    ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of
+    ``N^P``; each sweep's moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
     """
     from dualgraph.baselines.heft import HEFT
 
@@ -442,7 +434,7 @@ def local_assignment_values(
         for m in job.pending:
             if not q[m, a[m]] >= -negobj:  # NaN or lower
                 q[m, a[m]] = -negobj
-    arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
+    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
     return list(arg), q, len(seen)
 
 

@@ -48,8 +48,11 @@ class BatchResult:
     finish: np.ndarray | None = None
 
     def order(self) -> np.ndarray:
-        """Candidate indices best first by the oracle's key: objective (high), makespan (low), index."""
-        return np.lexsort((np.arange(len(self.objective)), self.makespan, -self.objective))
+        """Candidate indices best first by :func:`~dualgraph.physics.objective.rank_order` (objective,
+        then makespan, then index)."""
+        from dualgraph.physics.objective import rank_order
+
+        return rank_order(self.objective, self.makespan)
 
 
 class _Consts:
