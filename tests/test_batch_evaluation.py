@@ -239,3 +239,22 @@ def test_bad_inputs_are_named():
         LocalSearch(evaluator="fast")
     with pytest.raises(ValueError, match="evaluator"):
         assignment_values(sc, evaluator="fast")
+
+
+@FAST
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 5), m=st.integers(1, 6), epochs=st.integers(0, 2))
+def test_hold_many_equals_hold(seed, n, m, epochs):
+    """hold_many (the batch form the simulator selector and the plans use) gives hold's ranking keys."""
+    from dualgraph.physics.objective import rank_key
+    from dualgraph.physics.timeline import hold
+    from dualgraph.physics.timeline.batch import hold_many
+
+    rng = np.random.default_rng(seed)
+    sc = generate_scenario(rng, n, m, 0.5)
+    flight = "trapezoid" if seed % 2 else "constant"
+    tl = _mid_state(sc, rng, flight, epochs) if epochs else None
+    decs = [_random_decision(sc, rng) for _ in range(3)]
+    res = hold_many(sc, tl, decs, w=W, flight_model=flight)
+    for k, d in enumerate(decs):
+        key = rank_key(hold(sc, tl, d, flight_model=flight), *W)
+        assert (-res.objective[k], res.makespan[k]) == pytest.approx(key, rel=1e-9)

@@ -25,9 +25,10 @@ from dualgraph.nn.policy import (
 )
 from dualgraph.physics.decision import Decision
 from dualgraph.physics.errors import ValidationError
-from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline import Timeline, allocate_and_apply, hold
+from dualgraph.physics.timeline import Timeline, allocate_and_apply
+from dualgraph.physics.timeline.batch import hold_many
 
 
 class CheckpointError(ValidationError):
@@ -240,12 +241,19 @@ class PolicyMethod(Method):
         )  # fmt: skip
         found = STRONG_RULE.build(scenario, best)
         tl0 = timeline if timeline is not None else Timeline(scenario)
-        return found if self._held(scenario, tl0, found) < self._held(scenario, tl0, own) else own
+        k_found, k_own = self._held_keys(scenario, tl0, [found, own])
+        return found if k_found < k_own else own
 
     def _held(self, scenario: Scenario, tl: Timeline, dec: Decision) -> tuple[float, float]:
         """The ranking key (:func:`~dualgraph.physics.objective.rank_key`, smaller is better) of ``dec``
         simulated to the end from ``tl``, held fixed."""
-        return rank_key(hold(scenario, tl, dec), *self.omega)
+        return self._held_keys(scenario, tl, [dec])[0]
+
+    def _held_keys(self, scenario: Scenario, tl: Timeline, decs: list[Decision]) -> list[tuple[float, float]]:
+        """:meth:`_held` of every decision in one batch (:func:`~dualgraph.physics.timeline.batch.hold_many`:
+        the numbers of :func:`~dualgraph.physics.timeline.hold`, compiled)."""
+        res = hold_many(scenario, tl, decs, w=self.omega)
+        return list(zip((-res.objective).tolist(), res.makespan.tolist(), strict=True))
 
     def _rollout(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         """``plan="rollout"``: the better of this epoch's decision and the policy's own episode compiled
@@ -260,7 +268,8 @@ class PolicyMethod(Method):
             dec = self._decide(scenario, tl)
             links |= set(dec.topology)
         plan = Decision(assign=tuple(tl.assign), topology=tuple(sorted(links)), split=tuple(tl.split))
-        return plan if self._held(scenario, tl0, plan) < self._held(scenario, tl0, first) else first
+        k_plan, k_first = self._held_keys(scenario, tl0, [plan, first])
+        return plan if k_plan < k_first else first
 
     def _decide(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
         tl = timeline if timeline is not None else Timeline(scenario)
@@ -273,4 +282,4 @@ class PolicyMethod(Method):
         with torch.no_grad():
             cands, _, _ = self.policy.candidates(g, self.policy.encode(g), self.mode, self.k, self.gen)
         decs = [actions_to_decision(cands.index(slice(q, q + 1)), scenario, timeline) for q in range(self.k)]
-        return decs[best_index(self._held(scenario, tl, dec) for dec in decs)]
+        return decs[best_index(self._held_keys(scenario, tl, decs))]  # all K candidates in one batch

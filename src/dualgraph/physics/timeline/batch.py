@@ -344,9 +344,10 @@ class BatchEvaluator:
         w: tuple[float, float],
         rates: Sequence[Mapping[tuple[int, int], float]] | None = None,
         finish: bool = False,
+        allocator: str = "kkt",
     ) -> BatchResult:
         """General decisions, each with its own topology and split; ``rates`` per decision, or ``None``:
-        ``allocate`` on each decision's pending loads (the env's and :func:`simulate`'s rates)."""
+        ``allocate`` (``allocator``) on each decision's pending loads (the env's and :func:`hold`'s)."""
         from dualgraph.physics.allocation import allocate
         from dualgraph.physics.decision import pending_loads
 
@@ -357,7 +358,8 @@ class BatchEvaluator:
         for k, dec in enumerate(decisions):
             row_of[k] = [store.add(row) for row in dec.split]
             if rates is None:
-                mats.append(_rate_matrix(allocate(self.scenario, pending_loads(dec, self.pending)).rates, n))
+                alloc = allocate(self.scenario, pending_loads(dec, self.pending), method=allocator)
+                mats.append(_rate_matrix(alloc.rates, n))
             else:
                 mats.append(_rate_matrix(rates[k], n))
         assign = np.asarray([d.assign for d in decisions], dtype=np.int64).reshape(len(decisions), m)
@@ -371,3 +373,21 @@ def _rate_matrix(rates: Mapping[tuple[int, int], float], n: int) -> np.ndarray:
     for (i, j), r in rates.items():
         out[i, j] = r
     return out
+
+
+def hold_many(
+    scenario: Scenario,
+    timeline: Timeline | None,
+    decisions: Sequence[Decision],
+    *,
+    w: tuple[float, float],
+    rates: Sequence[Mapping[tuple[int, int], float]] | None = None,
+    allocator: str = "kkt",
+    flight_model: str = "constant",
+    finish: bool = False,
+) -> BatchResult:
+    """:func:`~dualgraph.physics.timeline.hold` for many decisions from one state, in one batch: the same
+    arguments (``rates`` per decision, ``flight_model`` of the new timeline when ``timeline`` is ``None``)
+    plus the objective's weights ``w = (omega_1, omega_2)``; the same numbers (tested)."""
+    ev = BatchEvaluator(scenario, timeline, flight_model if timeline is None else None)
+    return ev.decisions(decisions, w, rates=rates, finish=finish, allocator=allocator)
