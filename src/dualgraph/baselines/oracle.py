@@ -329,43 +329,127 @@ def local_assignment_values(
     ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of
     ``N^P``; each sweep's moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
     """
-    from dualgraph.baselines.heft import HEFT
-
     if max_sweeps < 1:
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
     if refine < 0:
         raise ValueError(f"refine: must be >= 0, got {refine}")
     job = _job(scenario, timeline, rule, w_success, w_time)
-    n = scenario.n_uavs
-    scorer = _Scorer(job, evaluator)
-    seen: dict[tuple[int, ...], tuple[float, float]] = {}
-    best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}  # (m, i): first best
+    search = _LocalSearch(job, _Scorer(job, evaluator))
+    firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
+    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
+        search.descend(cur, max_sweeps, job.pending)
+    if refine and len(job.pending) > 1:
+        search.score_ahead()
+        for m in job.pending:
+            others = [k for k in job.pending if k != m]
+            for i in range(scenario.n_uavs):
+                search.descend(search.best_with(m, i), refine, others)
+    seen = search.seen
+    q = _row_values(seen, job.pending, (scenario.n_tasks, scenario.n_uavs))
+    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
+    return list(arg), q, len(seen)
 
-    scored: dict[tuple[int, ...], tuple[float, float]] = {}  # every assignment scored (also ahead)
 
-    def score(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+class _LocalSearch:
+    """The state of :func:`local_assignment_values`: ``seen`` (the evaluated assignments in evaluation
+    order, with their ``(-objective, makespan)``), ``scored`` (also those scored ahead) and the first best
+    evaluated assignment per ``(m, i)``. Each sweep's moves are scored in one batch."""
+
+    def __init__(self, job: _OracleJob, scorer: _Scorer):
+        self.job, self.scorer, self.n = job, scorer, job.scenario.n_uavs
+        self.seen: dict[tuple[int, ...], tuple[float, float]] = {}
+        self.scored: dict[tuple[int, ...], tuple[float, float]] = {}
+        self.best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}
+
+    def score(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
         """Score the ``cands`` not scored yet in one batch (``base``: they are moves from it)."""
-        new = list(dict.fromkeys(a for a in cands if a not in scored))
-        if new:
-            arr = np.asarray(new, dtype=np.int64)
-            idx = None
-            big = len(job.pending) > 62  # beyond bit masks: rate rows of the moves one by one
-            if base is not None and big and scorer.evaluator == "batch" and scorer.est is None:
-                idx = scorer.move_indices(base, arr)
-            negobj, span = scorer.scores(arr, idx)
-            scored.update(zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True))
+        new = list(dict.fromkeys(a for a in cands if a not in self.scored))
+        if not new:
+            return
+        scorer, arr, idx = self.scorer, np.asarray(new, dtype=np.int64), None
+        big = len(self.job.pending) > 62  # beyond bit masks: rate rows of the moves one by one
+        if base is not None and big and scorer.evaluator == "batch" and scorer.est is None:
+            idx = scorer.move_indices(base, arr)
+        negobj, span = scorer.scores(arr, idx)
+        self.scored.update(zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True))
 
-    def values(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+    def values(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
         """Evaluate ``cands``: ``seen`` takes the new ones in the given order (the order one evaluation
         after the other would insert them), with their scores."""
-        score(cands, base)
+        self.score(cands, base)
+        seen, best_at, pending = self.seen, self.best_at, self.job.pending
         for a in cands:
             if a not in seen:
-                v = seen[a] = scored[a]
-                for m in job.pending:
+                v = seen[a] = self.scored[a]
+                for m in pending:
                     b = best_at.get((m, a[m]))
                     if b is None or v < b[0]:
                         best_at[(m, a[m])] = (v, a)
+
+    def moves(self, cur: tuple[int, ...], free: Sequence[int], stay: bool = False) -> list[tuple[int, ...]]:
+        """The single-task moves of the ``free`` tasks from ``cur`` (``stay``: also ``cur`` itself)."""
+        n = self.n
+        return [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if stay or i != cur[m]]
+
+    def descend(self, cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
+        """Best-improvement sweeps of single-task moves of the ``free`` tasks from ``cur``."""
+        self.values([cur])
+        best = self.seen[cur]
+        for _ in range(sweeps):
+            moves = self.moves(cur, free)
+            self.values(moves, cur)
+            move = None
+            for a in moves:  # the first strictly better than the best so far: best improvement
+                v = self.seen[a]
+                if v < best:
+                    best, move = v, a
+            if move is None:
+                return
+            cur = move
+        self.values(self.moves(cur, free, stay=True), cur)  # the sweep limit stopped it: every move around
+
+    def best_with(self, m: int, i: int) -> tuple[int, ...]:
+        """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
+        return self.best_at[(m, i)][1]
+
+    def score_ahead(self) -> None:
+        """Score ahead, in one batch, the first sweep of every (m, i) refinement from its start as it is
+        now (most starts coincide); the refinements then run in order as before and ``seen`` (what they
+        evaluate, in order) is unchanged: scoring ahead only moves work into fewer batches."""
+        pending, ahead = self.job.pending, {}
+        for m in pending:
+            others = [k for k in pending if k != m]
+            for i in range(self.n):
+                ahead.update(dict.fromkeys(self.moves(self.best_with(m, i), others)))
+        if len(ahead) <= _AHEAD:
+            self.score(list(ahead))
+
+
+def _row_values(
+    seen: dict[tuple[int, ...], tuple[float, float]], pending: Sequence[int], shape: tuple[int, int]
+) -> np.ndarray:
+    """``Q[m, i]``: the best objective over the evaluated assignments (``seen``: assignment -> (-objective,
+    makespan)) with ``Y_m = i``, for the pending tasks m; NaN elsewhere."""
+    q = np.full(shape, np.nan)
+    for a, (negobj, _) in seen.items():
+        for m in pending:
+            if not q[m, a[m]] >= -negobj:  # NaN or lower
+                q[m, a[m]] = -negobj
+    return q
+
+
+def _local_starts(
+    job: _OracleJob,
+    scenario: Scenario,
+    timeline: Timeline | None,
+    rule: DecisionRule,
+    starts: Sequence[Sequence[int]],
+    heft_start: bool,
+) -> list[tuple[int, ...]]:
+    """The starts of :func:`local_assignment_values` as full assignments (started tasks keep their UAV):
+    ``starts``, then HEFT's under ``rule`` if ``heft_start``; a start of the wrong length or with a UAV index
+    out of range is a named error."""
+    from dualgraph.baselines.heft import HEFT
 
     if not starts and not heft_start:
         raise ValueError("starts: give at least one start when heft_start is False")
@@ -374,6 +458,7 @@ def local_assignment_values(
         if heft_start
         else []
     )
+    n = scenario.n_uavs
     firsts = []
     for st in (*starts, *heft):
         if len(st) != scenario.n_tasks:
@@ -386,56 +471,7 @@ def local_assignment_values(
         if not all(0 <= i < n for i in a):
             raise ValueError(f"starts: UAV indices must be in [0, {n}), got {list(st)}")
         firsts.append(tuple(a))
-
-    def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
-        values([cur])
-        best = seen[cur]
-        for _ in range(sweeps):
-            moves = [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if i != cur[m]]
-            values(moves, cur)
-            move = None
-            for a in moves:  # the first strictly better than the best so far: best improvement
-                v = seen[a]
-                if v < best:
-                    best, move = v, a
-            if move is None:
-                return
-            cur = move
-        # the sweep limit stopped it: evaluate every single move around the last point
-        values([cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n)], cur)
-
-    def best_with(m: int, i: int) -> tuple[int, ...]:
-        """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
-        return best_at[(m, i)][1]
-
-    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
-        descend(cur, max_sweeps, job.pending)
-    if refine and len(job.pending) > 1:
-        # score ahead, in one batch, the first sweep of every (m, i) refinement from its start as it is
-        # now (most starts coincide); the refinements below then run in order as before, and ``seen``
-        # (what they evaluate, in order) is unchanged: scoring ahead only moves work into fewer batches
-        ahead = {}
-        for m in job.pending:
-            for i in range(n):
-                cur = best_with(m, i)
-                for k in job.pending:
-                    if k != m:
-                        for u in range(n):
-                            if u != cur[k]:
-                                ahead[cur[:k] + (u,) + cur[k + 1 :]] = None
-        if len(ahead) <= _AHEAD:
-            score(list(ahead))
-        for m in job.pending:
-            others = [k for k in job.pending if k != m]
-            for i in range(n):
-                descend(best_with(m, i), refine, others)
-    q = np.full((scenario.n_tasks, n), np.nan)
-    for a, (negobj, _) in seen.items():
-        for m in job.pending:
-            if not q[m, a[m]] >= -negobj:  # NaN or lower
-                q[m, a[m]] = -negobj
-    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
-    return list(arg), q, len(seen)
+    return firsts
 
 
 class LocalSearch(Method):

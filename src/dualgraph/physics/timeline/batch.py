@@ -193,26 +193,16 @@ class RuleRates:
         sub = assigns[:, list(self.pending)]  # [K, P]
         bits = np.left_shift(1, np.arange(p, dtype=np.int64))
         masks = ((sub[:, :, None] == np.arange(n)[None, None, :]) * bits[None, :, None]).sum(axis=1)  # [K, N]
-        if self.batch is not None:  # the keys not seen yet, in one call
-            small = k * n <= 4096  # a dict pass over the masks; np.unique per transmitter above
-            if small:
-                todo = dict.fromkeys((i, mk) for row in masks.tolist() for i, mk in enumerate(row))
-            else:
-                cols = [np.unique(masks[:, i], return_inverse=True) for i in range(n)]
-                todo = {(i, mk): None for i, (u, _) in enumerate(cols) for mk in u.tolist()}
-            need = [im for im in todo if im not in self._masks]
+        if self.batch is not None and p + n.bit_length() <= 62:  # one key per (i, mask): mask N + i
+            keys, inv = np.unique(masks * n + np.arange(n, dtype=np.int64)[None, :], return_inverse=True)
+            pairs = [(kk % n, kk // n) for kk in keys.tolist()]
+            need = [im for im in pairs if im not in self._masks]
             if need:
                 tx_m = np.asarray(need, dtype=np.int64).reshape(-1, 2)
                 for (i, mk), vec in zip(need, self.batch(tx_m[:, 0], tx_m[:, 1]), strict=True):
                     self._masks[(i, mk)] = self._store(("mask", i, mk), vec)  # type: ignore[arg-type]
-            if small:
-                get = self._masks.__getitem__
-                flat = [get((i, mk)) for row in masks.tolist() for i, mk in enumerate(row)]
-                out[:] = np.asarray(flat, dtype=np.int64).reshape(k, n)
-            else:
-                for i, (u, inv) in enumerate(cols):
-                    ids = np.asarray([self._masks[(i, mk)] for mk in u.tolist()], dtype=np.int64)
-                    out[:, i] = ids[inv.reshape(-1)]
+            ids = np.asarray([self._masks[im] for im in pairs], dtype=np.int64)
+            out[:] = ids[inv.reshape(-1)].reshape(k, n)
             return out
         get, flat = self._masks.get, []
         for row in masks.tolist():

@@ -115,6 +115,126 @@ def _pop(ht, hm, hj, hd, hc, n) -> int:
     return n
 
 
+@njit(cache=True)
+def _next_start(pool, npool, ready, osen, a_k, now):
+    """The next sensing start ``(S, r_m, m)``: the least ``(max(Omega_i^sen, r_m, now), r_m, m)`` over the
+    ready pool (the engine's candidate); ``has`` False when the pool is empty."""
+    has, c_s, c_r, c_m = False, 0.0, 0.0, 0
+    for q in range(npool):
+        m = pool[q]
+        r = ready[m]
+        s = osen[a_k[m]]
+        if r > s:
+            s = r
+        if now > s:
+            s = now  # a decision never starts a task in the past (after an epoch)
+        if not has or s < c_s or (s == c_s and (r < c_r or (r == c_r and m < c_m))):
+            has, c_s, c_r, c_m = True, s, r, m
+    return has, c_s, c_r, c_m
+
+
+@njit(cache=True)
+def _fly(dist, v, a, trapezoid):
+    """:func:`~dualgraph.physics.timeline.engine.flight_time` (``constant`` or ``trapezoid``)."""
+    if not trapezoid or dist <= 0.0:
+        return dist / v
+    if dist >= v * v / a:
+        return dist / v + v / a
+    return 2.0 * math.sqrt(dist / a)
+
+
+@njit(cache=True)
+def _remove(pool, npool, m):
+    """Drop task m from the ready pool (order is irrelevant: the candidate keys are unique)."""
+    for q in range(npool):
+        if pool[q] == m:
+            pool[q] = pool[npool - 1]
+            return npool - 1
+    return npool
+
+
+@njit(cache=True, error_model="numpy")
+def _sense(k, m, s_next, a_k, consts, posx, posy, osen, row_of, row_ptr, row_j, row_x, rate_rows, rate_idx,
+           heap, nh, n_left):  # fmt: skip
+    """Commit the sensing of task m by its UAV at ``s_next`` (eq. eqTaskStartTimeEn): fly to the waypoint,
+    sense, push its blocks' arrivals. Returns ``(C_m^sen, heap size, number of blocks)``."""
+    tx, ty, trad, tdata, vmax, amax, sense, cmp, trapezoid = consts
+    ht, hm, hj, hd, hc = heap
+    i = a_k[m]
+    px, py = posx[i], posy[i]
+    dx, dy = tx[m] - px, ty[m] - py
+    dist = hypot(dx, dy)
+    if dist <= trad[m]:
+        wx, wy, dist = px, py, 0.0
+    else:
+        f = (dist - trad[m]) / dist
+        wx, wy, dist = px + f * dx, py + f * dy, dist - trad[m]
+    c_sen = s_next + _fly(dist, vmax[i], amax[i], trapezoid) + sense[m, i]
+    posx[i], posy[i] = wx, wy
+    osen[i] = c_sen
+    row = row_of[k, m]
+    rr = rate_rows[rate_idx[k, i]]
+    data = tdata[m]
+    nb = 0
+    for e in range(row_ptr[row], row_ptr[row + 1]):
+        x = row_x[e]
+        if x > 0.0:
+            j = row_j[e]
+            d = x * data
+            arr = c_sen if j == i else c_sen + d / rr[j]
+            nh = _push(ht, hm, hj, hd, hc, nh, arr, m, j, d, d * cmp[m, j])
+            nb += 1
+    n_left[m] = nb
+    return c_sen, nh, nb
+
+
+@njit(cache=True)
+def _finished(m, f, succ_ptr, succ_idx, ready_at, preds_left, ready, finish, pool, npool, cand, osen, a_k):
+    """Task m finishes at ``f`` (eq. eqTaskFinishTimeSystemEn); successors whose last predecessor it was
+    become ready at ``max_p F_p`` (eq. eqReadyTaskSetEn) and join the pool. ``cand = (dirty, has, S, r, m)``
+    is updated as the engine does (incrementally while it is valid, else marked dirty)."""
+    dirty, has_c, c_s, c_r, c_m = cand
+    finish[m] = f
+    for e in range(succ_ptr[m], succ_ptr[m + 1]):
+        s2 = succ_idx[e]
+        if f > ready_at[s2]:
+            ready_at[s2] = f
+        preds_left[s2] -= 1
+        if preds_left[s2] == 0:
+            r_s = ready_at[s2]
+            ready[s2] = r_s
+            pool[npool] = s2
+            npool += 1
+            if not dirty and has_c:  # incremental candidate update, as the engine's
+                o2 = osen[a_k[s2]]
+                ks = r_s if r_s > o2 else o2
+                if ks < c_s or (ks == c_s and (r_s < c_r or (r_s == c_r and s2 < c_m))):
+                    c_s, c_r, c_m = ks, r_s, s2
+            else:
+                dirty = True
+    return npool, (dirty, has_c, c_s, c_r, c_m)
+
+
+@njit(cache=True)
+def _summary(k, finish, deadline, weight, makespan, n_success, w_success, finish_out, keep_finish):
+    """Candidate k's makespan (max known finish; NaN if none), on-time count and weight, finish times."""
+    best, ns, ws, known = -math.inf, 0, 0.0, False
+    for m in range(finish.shape[0]):
+        f = finish[m]
+        if not math.isnan(f):
+            if not known or f > best:
+                best = f
+            known = True
+            if f <= deadline[m]:
+                ns += 1
+                ws += weight[m]
+        if keep_finish:
+            finish_out[k, m] = f
+    makespan[k] = best if known else math.nan
+    n_success[k] = ns
+    w_success[k] = ws
+
+
 @njit(cache=True, error_model="numpy")
 def run_batch(
     # scenario constants
@@ -175,120 +295,47 @@ def run_batch(
     n_cand, m_tasks = assign.shape
     n_uavs = posx0.shape[0]
     cap = ht0.shape[0] + m_tasks * n_uavs + 1
-    ht = np.empty(cap)
-    hm = np.empty(cap, np.int64)
-    hj = np.empty(cap, np.int64)
-    hd = np.empty(cap)
-    hc = np.empty(cap)
-    posx = np.empty(n_uavs)
-    posy = np.empty(n_uavs)
-    osen = np.empty(n_uavs)
-    ocmp = np.empty(n_uavs)
-    ready = np.empty(m_tasks)
-    ready_at = np.empty(m_tasks)
-    preds_left = np.empty(m_tasks, np.int64)
-    n_left = np.empty(m_tasks, np.int64)
-    fmax = np.empty(m_tasks)
-    finish = np.empty(m_tasks)
+    heap = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap), np.empty(cap))
+    ht, hm, hj, hd, hc = heap
+    posx, posy, osen, ocmp = np.empty(n_uavs), np.empty(n_uavs), np.empty(n_uavs), np.empty(n_uavs)
+    ready, ready_at, fmax, finish = np.empty(m_tasks), np.empty(m_tasks), np.empty(m_tasks), np.empty(m_tasks)
+    preds_left, n_left = np.empty(m_tasks, np.int64), np.empty(m_tasks, np.int64)
     pool = np.empty(m_tasks + 1, np.int64)
+    consts = (tx, ty, trad, tdata, vmax, amax, sense, cmp, trapezoid)
     n_heap0, n_pool0 = ht0.shape[0], pool0.shape[0]
-    inf = math.inf
     for k in range(n_cand):
-        posx[:] = posx0
-        posy[:] = posy0
-        osen[:] = osen0
-        ocmp[:] = ocmp0
-        ready[:] = ready0
-        ready_at[:] = ready_at0
-        preds_left[:] = preds_left0
-        n_left[:] = n_left0
-        fmax[:] = fmax0
-        finish[:] = finish0
+        posx[:], posy[:], osen[:], ocmp[:] = posx0, posy0, osen0, ocmp0
+        ready[:], ready_at[:], fmax[:], finish[:] = ready0, ready_at0, fmax0, finish0
+        preds_left[:], n_left[:] = preds_left0, n_left0
         nh = n_heap0
-        ht[:nh] = ht0
-        hm[:nh] = hm0
-        hj[:nh] = hj0
-        hd[:nh] = hd0
-        hc[:nh] = hc0
+        ht[:nh], hm[:nh], hj[:nh], hd[:nh], hc[:nh] = ht0, hm0, hj0, hd0, hc0
         npool = n_pool0
         pool[:npool] = pool0
         now = now0
         a_k = assign[k]
-        dirty = True
-        has_c = False
-        c_s, c_r, c_m = 0.0, 0.0, 0
+        cand = (True, False, 0.0, 0.0, 0)  # (dirty, has, S, r_m, m)
         while True:
-            if dirty:
-                has_c = False
-                for q in range(npool):
-                    m = pool[q]
-                    r = ready[m]
-                    s = osen[a_k[m]]
-                    if r > s:
-                        s = r
-                    if now > s:
-                        s = now
-                    if not has_c or s < c_s or (s == c_s and (r < c_r or (r == c_r and m < c_m))):
-                        c_s, c_r, c_m, has_c = s, r, m, True
-                dirty = False
-            s_next = c_s if has_c else inf
-            a_next = ht[0] if nh > 0 else inf
-            if has_c and s_next <= a_next:
-                # ---- sensing of task m by UAV i starts at S
-                m = c_m
-                i = a_k[m]
-                px, py = posx[i], posy[i]
-                dx, dy = tx[m] - px, ty[m] - py
-                dist = hypot(dx, dy)
-                if dist <= trad[m]:
-                    wx, wy, dist = px, py, 0.0
-                else:
-                    f = (dist - trad[m]) / dist
-                    wx, wy, dist = px + f * dx, py + f * dy, dist - trad[m]
-                v = vmax[i]
-                if not trapezoid or dist <= 0.0:
-                    fly = dist / v
-                elif dist >= v * v / amax[i]:
-                    fly = dist / v + v / amax[i]
-                else:
-                    fly = 2.0 * math.sqrt(dist / amax[i])
-                c_sen = s_next + fly + sense[m, i]
-                posx[i], posy[i] = wx, wy
-                osen[i] = c_sen
-                for q in range(npool):  # leave the ready pool (order is irrelevant: keys are unique)
-                    if pool[q] == m:
-                        npool -= 1
-                        pool[q] = pool[npool]
-                        break
+            if cand[0]:
+                has_c, c_s, c_r, c_m = _next_start(pool, npool, ready, osen, a_k, now)
+                cand = (False, has_c, c_s, c_r, c_m)
+            has_c, s_next = cand[1], cand[2] if cand[1] else math.inf
+            a_next = ht[0] if nh > 0 else math.inf
+            if has_c and s_next <= a_next:  # ---- sensing of task m by its UAV starts at S
+                m = cand[4]
+                npool = _remove(pool, npool, m)
                 now = s_next
-                row = row_of[k, m]
-                rr = rate_rows[rate_idx[k, i]]
-                data = tdata[m]
-                nb = 0
-                for e in range(row_ptr[row], row_ptr[row + 1]):
-                    x = row_x[e]
-                    if x > 0.0:
-                        j = row_j[e]
-                        d = x * data
-                        arr = c_sen if j == i else c_sen + d / rr[j]
-                        nh = _push(ht, hm, hj, hd, hc, nh, arr, m, j, d, d * cmp[m, j])
-                        nb += 1
-                n_left[m] = nb
-                dirty = True
+                c_sen, nh, nb = _sense(
+                    k, m, s_next, a_k, consts, posx, posy, osen, row_of, row_ptr, row_j, row_x, rate_rows,
+                    rate_idx, heap, nh, n_left,
+                )  # fmt: skip
+                cand = (True, has_c, cand[2], cand[3], cand[4])
                 if nb == 0:  # nothing to compute: done when sensed
                     fmax[m] = c_sen
-                    finish[m] = c_sen
-                    for e in range(succ_ptr[m], succ_ptr[m + 1]):
-                        s2 = succ_idx[e]
-                        if c_sen > ready_at[s2]:
-                            ready_at[s2] = c_sen
-                        preds_left[s2] -= 1
-                        if preds_left[s2] == 0:
-                            ready[s2] = ready_at[s2]
-                            pool[npool] = s2
-                            npool += 1
-            elif nh > 0:
-                # ---- a block arrives at UAV j: FCFS compute; its task may finish and release successors
+                    npool, cand = _finished(
+                        m, c_sen, succ_ptr, succ_idx, ready_at, preds_left, ready, finish, pool, npool, cand,
+                        osen, a_k,
+                    )  # fmt: skip
+            elif nh > 0:  # ---- a block arrives at UAV j: FCFS compute; its task may finish
                 now, mb, j, t_cmp = ht[0], hm[0], hj[0], hc[0]
                 nh = _pop(ht, hm, hj, hd, hc, nh)
                 o = ocmp[j]
@@ -298,42 +345,10 @@ def run_batch(
                     fmax[mb] = fin
                 n_left[mb] -= 1
                 if n_left[mb] == 0:
-                    f = fmax[mb]
-                    finish[mb] = f
-                    for e in range(succ_ptr[mb], succ_ptr[mb + 1]):
-                        s2 = succ_idx[e]
-                        if f > ready_at[s2]:
-                            ready_at[s2] = f
-                        preds_left[s2] -= 1
-                        if preds_left[s2] == 0:
-                            r_s = ready_at[s2]
-                            ready[s2] = r_s
-                            pool[npool] = s2
-                            npool += 1
-                            if not dirty and has_c:  # incremental candidate update, as the engine's
-                                o2 = osen[a_k[s2]]
-                                ks = r_s if r_s > o2 else o2
-                                if ks < c_s or (ks == c_s and (r_s < c_r or (r_s == c_r and s2 < c_m))):
-                                    c_s, c_r, c_m = ks, r_s, s2
-                            else:
-                                dirty = True
+                    npool, cand = _finished(
+                        mb, fmax[mb], succ_ptr, succ_idx, ready_at, preds_left, ready, finish, pool, npool,
+                        cand, osen, a_k,
+                    )  # fmt: skip
             else:
                 break
-        best = -inf
-        ns = 0
-        ws = 0.0
-        known = False
-        for m in range(m_tasks):
-            f = finish[m]
-            if not math.isnan(f):
-                if not known or f > best:
-                    best = f
-                known = True
-                if f <= deadline[m]:
-                    ns += 1
-                    ws += weight[m]
-            if keep_finish:
-                finish_out[k, m] = f
-        makespan[k] = best if known else math.nan
-        n_success[k] = ns
-        w_success[k] = ws
+        _summary(k, finish, deadline, weight, makespan, n_success, w_success, finish_out, keep_finish)
