@@ -258,15 +258,16 @@ class _BatchPartial(ReferencePartial):
         self.tr = TransmitterRates(scenario, topo) if self.est is None and allocator == "kkt" else None
         self._tx_rows: dict[int, np.ndarray] = {}  # committed rate row per transmitter
 
-    def _tx_row(self, i: int, extra: tuple[int, Row] | None = None) -> np.ndarray:
-        """Transmitter i's rates with the committed tasks it senses (and ``extra``), in task order."""
-        rows = [(a, self.split[a]) for a in self.active if self.assign[a] == i]
-        if extra is None:
-            r = self._tx_rows.get(i)
-            if r is None:
-                r = self._tx_rows[i] = self.tr.transmitter(i, sorted(rows))  # type: ignore[union-attr]
-            return r
-        return self.tr.transmitter(i, sorted([*rows, extra]))  # type: ignore[union-attr]
+    def _tx_rows_of(self, i: int) -> list[tuple[int, Row]]:
+        """The committed tasks transmitter i senses, with their split rows, in task order."""
+        return sorted((a, self.split[a]) for a in self.active if self.assign[a] == i)
+
+    def _tx_row(self, i: int) -> np.ndarray:
+        """Transmitter i's rates with the committed tasks it senses."""
+        r = self._tx_rows.get(i)
+        if r is None:
+            r = self._tx_rows[i] = self.tr.transmitter(i, self._tx_rows_of(i))  # type: ignore[union-attr]
+        return r
 
     def best(self, m: int, options: Sequence[tuple[int, Row]]) -> int:
         """Index in ``options`` of the least ``(F_m, partial makespan, index)``, as
@@ -285,8 +286,9 @@ class _BatchPartial(ReferencePartial):
         if self.est is not None:
             rate_rows, rate_idx = _rate_matrix(self.est, n), np.tile(np.arange(n), (k, 1))
         elif self.tr is not None:
-            committed = [self._tx_row(i) for i in range(n)]
-            rate_rows = np.stack([*committed, *(self._tx_row(i, (m, row)) for i, row in options)])
+            committed = np.stack([self._tx_row(i) for i in range(n)])
+            keys = [(i, sorted([*self._tx_rows_of(i), (m, row)])) for i, row in options]
+            rate_rows = np.concatenate([committed, self.tr.many(keys)])  # type: ignore[union-attr]
             rate_idx = np.tile(np.arange(n), (k, 1))
             rate_idx[np.arange(k), [i for i, _ in options]] = n + np.arange(k)
         else:  # another allocator: the whole allocation per candidate
