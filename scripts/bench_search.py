@@ -124,14 +124,14 @@ def bench_candidates(sc, repeats: int, cap: int) -> tuple[float, float]:
     """Candidate evaluations per second (CPU time), Python engine and batch evaluator, same candidates."""
     from dualgraph.baselines.oracle import _Scorer
 
-    job, cur, moves = sweep(sc, cap)
+    job, _, moves = sweep(sc, cap)
 
     def python():
         return _Scorer(job, "python").scores(moves)
 
     def batch():
         scorer = _Scorer(job, "batch")  # a fresh rate cache; the scenario's tables stay memoised
-        return scorer.scores(moves, scorer.move_indices(cur, moves))
+        return scorer.scores(moves)
 
     batch()  # per-scenario set-up (rule table, load-independent allocation, kernel constants) once
     _, c_py, ref = _timed(python, max(1, repeats // 2))
@@ -186,6 +186,12 @@ def bench(args) -> None:
         n, m = (int(v) for v in size.lower().split("x"))
         sc = generate_scenario(np.random.default_rng(0), n, m, 0.5)
         py, fast = bench_candidates(sc, args.repeats, args.cap)
+        if args.candidates_only:
+            print(
+                f"{size:>8} {min(args.cap, m * (n - 1)):>6} {py:>14.0f} {fast:>13.0f} {fast / py:>6.1f}x",
+                flush=True,
+            )
+            continue
         k = min(args.cap, m * (n - 1))
 
         def ls(ev: str, sc=sc):
@@ -201,6 +207,8 @@ def bench(args) -> None:
             f"{size:>8} {k:>6} {py:>14.0f} {fast:>13.0f} {fast / py:>6.1f}x {py_ls:>20} {c_ls:>15.3f}",
             flush=True,
         )
+    if args.candidates_only:
+        return
     sc = generate_scenario(np.random.default_rng(0), 5, 6, 0.5)
     _, c_op, d_p = _timed(lambda: Oracle(STRONG_RULE, evaluator="python").decide(sc), 1)
     _, c_ob, d_b = _timed(lambda: Oracle(STRONG_RULE).decide(sc), args.repeats)
@@ -224,6 +232,7 @@ def main(argv=None) -> int:
     b.add_argument("--cap", type=int, default=300, help="candidates per size (the first moves of a sweep)")
     b.add_argument("--python-max", type=int, default=200, help="largest N*M for the Python local search")
     b.add_argument("--episodes", type=int, default=2, help="label-played episodes per label kind")
+    b.add_argument("--candidates-only", action="store_true", help="only the candidate evaluations")
     f = sub.add_parser("fingerprint", help="SHA-256 of the searches' outputs")
     f.add_argument("--count", type=int, default=12)
     args = p.parse_args(argv)
