@@ -258,3 +258,12 @@ def test_hold_many_equals_hold(seed, n, m, epochs):
     for k, d in enumerate(decs):
         key = rank_key(hold(sc, tl, d, flight_model=flight), *W)
         assert (-res.objective[k], res.makespan[k]) == pytest.approx(key, rel=1e-9)
+
+
+def test_local_search_beyond_bit_masks_equals_python():
+    """More than 62 pending tasks: rate rows looked up per assignment (no bit masks); same search."""
+    sc = generate_scenario(np.random.default_rng(4), 2, 64, 0.02)
+    kw = {"starts": [[0, 1] * 32], "heft_start": False, "max_sweeps": 1, "refine": 0}
+    a = local_assignment_values(sc, evaluator="batch", **kw)
+    b = local_assignment_values(sc, evaluator="python", **kw)
+    assert a[0] == b[0] and a[2] == b[2] and np.array_equal(a[1], b[1], equal_nan=True)

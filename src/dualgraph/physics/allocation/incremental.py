@@ -125,7 +125,8 @@ class TransmitterRates:
         from dualgraph.physics.allocation import _prepare, _Static, directed_links
         from dualgraph.physics.decision import Decision
 
-        self.sc, self.topology = scenario, tuple(tuple(p) for p in topology)
+        self.sc = scenario
+        self.topology: tuple[tuple[int, int], ...] = tuple((int(a), int(b)) for a, b in topology)
         n, m = scenario.n_uavs, scenario.n_tasks
         self.n_uavs = n
         links = directed_links(Decision((), self.topology, ()))
@@ -150,14 +151,14 @@ class TransmitterRates:
             if prep is not None:
                 _, g, c, lc, root, _, groups, _, _ = prep
                 a = LN2 * st.r_min
-                bases = {}
+                bases: dict[int, tuple] | None = {}
                 try:
                     for grp in groups:
                         base = scalar_base(c, lc, root, grp, a)
                         if base is None:
                             bases = None
                             break
-                        bases[grp[0]] = (base, g[grp[1] : grp[2]])
+                        bases[grp[0]] = (base, g[grp[1] : grp[2]])  # type: ignore[index]
                 except (OverflowError, ZeroDivisionError, ValueError):  # pragma: no cover - extreme
                     bases = None
                 if bases is not None:
@@ -237,7 +238,8 @@ class TransmitterRates:
             from dualgraph.physics.decision import Decision
 
             m = self.sc.n_tasks
-            assign, split = [i] * m, [((i, 1.0),)] * m
+            assign = [i] * m
+            split: list[Row] = [((i, 1.0),)] * m
             for t, row in rows:
                 split[t] = row
             r = allocate(self.sc, Decision(tuple(assign), self.topology, tuple(split))).rates
@@ -323,7 +325,7 @@ class TransmitterRates:
                 if self.out[i]:
                     buf[q, : len(self.out[i])] = loads[q]  # type: ignore[index]
         out_b, out_r = np.empty_like(buf), np.empty_like(buf)
-        _finalize_many(
+        _finalize_many(  # type: ignore[call-arg]
             tx, *entries, self.data, self._pos, *self._span, *self._links, *self._res, self.n0, self.eps,
             scalar, buf, out_b, out_r,
         )  # fmt: skip

@@ -294,7 +294,7 @@ class BatchEvaluator:
         k, m = assign.shape
         ms, ns, ws = np.empty(k), np.empty(k, dtype=np.int64), np.empty(k)
         fin = np.empty((k, m) if finish else (1, 1))
-        run_batch(
+        run_batch(  # type: ignore[call-arg]
             *self.consts.args(), self.flight_model == "trapezoid", *self.state,
             assign, np.ascontiguousarray(row_of, dtype=np.int64), *rows,
             np.ascontiguousarray(rate_rows, dtype=float), np.ascontiguousarray(rate_idx, dtype=np.int64),
