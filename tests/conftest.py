@@ -14,6 +14,16 @@ from dualgraph import generate_scenario
 DATA = Path(__file__).parent / "data"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_kernels():
+    """Compile (or load from the on-disk cache) the batch-evaluation kernels once, before any test: on a
+    fresh checkout the first compile (~10 s) would otherwise land inside whichever test decides first (and
+    in its timed progress lines)."""
+    from dualgraph.physics.timeline.batch import warm_up
+
+    warm_up()
+
+
 def load_cases(name: str) -> list[dict]:
     """Golden cases copied from the shared fixtures (``tests/data`` keeps a clone self-contained)."""
     return json.loads((DATA / name).read_text())["cases"]

@@ -381,3 +381,18 @@ def hold_many(
     plus the objective's weights ``w = (omega_1, omega_2)``; the same numbers (tested)."""
     ev = BatchEvaluator(scenario, timeline, flight_model if timeline is None else None)
     return ev.decisions(decisions, w, rates=rates, finish=finish, allocator=allocator)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) the batch kernels and the compiled rates on a tiny
+    case: about 10 s of CPU once per checkout (``cache=True``), well under a second afterwards. Call it to
+    keep that one-time cost out of a timed or logged first decision."""
+    from dualgraph.physics.allocation.incremental import TransmitterRates
+    from dualgraph.physics.generator import generate_scenario
+
+    sc = generate_scenario(np.random.default_rng(0), 2, 2, 0.0)
+    topo = sc.candidate_pairs
+    rows = [[((0, 0.5), (1, 0.5)) if topo else ((i, 1.0),) for i in range(2)] for _ in range(2)]
+    table = RuleTable(topo, rows)
+    rr = RuleRates.of_table(TransmitterRates(sc, topo), table, (0, 1))
+    BatchEvaluator(sc).assignments(table, np.asarray([[0, 1], [1, 1]]), rr, (1.0, 0.05), finish=True)
