@@ -324,7 +324,7 @@ class TransmitterRates:
             for q, i in enumerate(tx.tolist()):
                 if self.out[i]:
                     buf[q, : len(self.out[i])] = loads[q]  # type: ignore[index]
-        out_b, out_r = np.empty_like(buf), np.empty_like(buf)
+        out_b, out_r = np.zeros_like(buf), np.ones_like(buf)  # unused slots: rate 0, no warnings
         _finalize_many(  # type: ignore[call-arg]
             tx, *entries, self.data, self._pos, *self._span, *self._links, *self._res, self.n0, self.eps,
             scalar, buf, out_b, out_r,
