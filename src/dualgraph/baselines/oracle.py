@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualgraph.baselines.base import RATE_MODES, _decision, _state
-from dualgraph.baselines.method import Method
+from dualgraph.baselines.base import RATE_MODES, Method, _decision, _state
 from dualgraph.baselines.rules import (
     DecisionRule,
     Pairs,
@@ -21,9 +20,14 @@ from dualgraph.baselines.rules import (
     pending_rates,
 )
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, objective, rank_key
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key, rank_order
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline, hold
+from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTable
+
+EVALUATORS = ("batch", "python")  # the compiled batch evaluator (default), the Python engine (reference)
+_CHUNK = 1 << 15  # candidates per batch of the exhaustive enumeration
+_AHEAD = 1 << 14  # local search: most candidates scored ahead for the refinements
 
 
 # ---------------------------------------------------------------------------------------------- oracle
@@ -62,27 +66,27 @@ class _RateCache:
         self.job = job
         self.cache: dict[tuple[int, tuple[int, ...]], dict[tuple[int, int], float]] = {}
 
+    def transmitter(self, i: int, tasks: tuple[int, ...]) -> dict[tuple[int, int], float]:
+        """The rates of UAV i's out-links when it senses the pending ``tasks``."""
+        key = (i, tasks)
+        r = self.cache.get(key)
+        if r is None:
+            job = self.job
+            sub = list(job.fixed)
+            for m in tasks:
+                sub[m] = i
+            dec = _decision(job.topo, job.rows, sub)
+            full = pending_rates(job.scenario, dec, tasks, job.allocator)
+            r = {lk: v for lk, v in full.items() if lk[0] == i}
+            self.cache[key] = r
+        return r
+
     def rates(self, assign: Sequence[int]) -> dict[tuple[int, int], float]:
         job = self.job
         out: dict[tuple[int, int], float] = {}
         for i in range(job.scenario.n_uavs):
-            key = (i, tuple(m for m in job.pending if assign[m] == i))
-            r = self.cache.get(key)
-            if r is None:
-                sub = list(job.fixed)
-                for m in key[1]:
-                    sub[m] = i
-                dec = _decision(job.topo, job.rows, sub)
-                full = pending_rates(job.scenario, dec, key[1], job.allocator)
-                r = {lk: v for lk, v in full.items() if lk[0] == i}
-                self.cache[key] = r
-            out.update(r)
+            out.update(self.transmitter(i, tuple(m for m in job.pending if assign[m] == i)))
         return out
-
-
-def _play(job: _OracleJob, k: int, cache: _RateCache, est: dict | None = None):
-    """The outcome of the k-th assignment under the job's rule, simulated to the end from its state."""
-    return _play_assign(job, job.assign(k), cache, est)
 
 
 def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est: dict | None = None):
@@ -91,17 +95,104 @@ def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est:
     return hold(job.scenario, job.base, _decision(job.topo, job.rows, assign), rates=rates)
 
 
-def _oracle_chunk(job: _OracleJob, start: int, stop: int) -> tuple[float, float, int]:
-    """The least ``(*rank_key, k)`` over assignments ``k`` in ``[start, stop)`` (the objective's ranking
-    :func:`~dualgraph.physics.objective.rank_key`, ties to the lower ``k``)."""
-    est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
-    cache = _RateCache(job)
-    best = (math.inf, math.inf, -1)
-    for k in range(start, stop):
-        key = (*rank_key(_play(job, k, cache, est), job.w_success, job.w_time), k)
-        if key < best:
-            best = key
-    return best
+class _Scorer:
+    """``(-objective, makespan)`` of full assignments of one search state under the job's rule, by the
+    batch evaluator (:mod:`dualgraph.physics.timeline.batch`; rates per transmitter from
+    :class:`~dualgraph.physics.allocation.incremental.TransmitterRates`, or the rate cache of
+    :class:`_RateCache` for the other allocators) or, with ``evaluator="python"``, by the Python engine
+    (:func:`_play_assign`, the reference). Both give the same numbers (tested)."""
+
+    def __init__(self, job: _OracleJob, evaluator: str = "batch"):
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
+        self.job, self.evaluator = job, evaluator
+        self.w = (job.w_success, job.w_time)
+        self.est = estimate_rates(job.scenario, job.topo) if job.rates == "estimate" else None
+        if evaluator == "python":
+            self.cache = _RateCache(job)
+            return
+        from dualgraph.physics.allocation.incremental import TransmitterRates
+
+        sc = job.scenario
+        self.batch = BatchEvaluator(sc, job.base)
+        key = ("batch_rule_table", job.topo, job.rows)
+        self.table = sc.memo(key, lambda _: RuleTable(job.topo, job.rows))
+        if self.est is None:
+            if job.allocator == "kkt":
+                tr = sc.memo(("transmitter_rates", job.topo), lambda _: TransmitterRates(sc, job.topo))
+                self.rr = RuleRates.of_table(tr, self.table, job.pending)
+            else:
+                cache = _RateCache(job)
+                n = job.scenario.n_uavs
+
+                def row(i: int, tasks: tuple[int, ...]) -> np.ndarray:
+                    out = np.zeros(n)
+                    for (_, j), v in cache.transmitter(i, tasks).items():
+                        out[j] = v
+                    return out
+
+                self.rr = RuleRates(row, n, job.pending)
+
+    def move_indices(self, base: tuple[int, ...], assigns: np.ndarray) -> np.ndarray:
+        """Rate row ids ``[K, N]`` of assignments that are mostly single-task moves from ``base``: a move of
+        task m from UAV i0 to i1 changes only the rows of i0 and i1."""
+        rr, n = self.rr, self.job.scenario.n_uavs
+        by: list[list[int]] = [[] for _ in range(n)]
+        for m in self.job.pending:
+            by[base[m]].append(m)
+        sets = [tuple(t) for t in by]
+        out = np.tile(np.asarray([rr.index(i, sets[i]) for i in range(n)], dtype=np.int64), (len(assigns), 1))
+        diff = assigns != np.asarray(base, dtype=np.int64)[None, :]
+        count = diff.sum(axis=1)
+        where = diff.argmax(axis=1).tolist()
+        removed: dict[int, int] = {}
+        for k, (c, m) in enumerate(zip(count.tolist(), where, strict=True)):
+            if c == 1:
+                i0, i1 = base[m], int(assigns[k, m])
+                r0 = removed.get(m)
+                if r0 is None:
+                    r0 = removed[m] = rr.index(i0, tuple(t for t in sets[i0] if t != m))
+                out[k, i0] = r0
+                out[k, i1] = rr.index(i1, tuple(sorted((*sets[i1], m))))
+            elif c > 1:
+                out[k] = rr.indices(assigns[k].tolist())
+        return out
+
+    def scores(self, assigns: np.ndarray, rate_idx: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """``(-objective, makespan)`` per full assignment ``[K, M]``."""
+        if self.evaluator == "python":
+            negobj, span = np.empty(len(assigns)), np.empty(len(assigns))
+            for k, a in enumerate(assigns.tolist()):
+                out = _play_assign(self.job, a, self.cache, self.est)
+                negobj[k], span[k] = rank_key(out, *self.w)
+            return negobj, span
+        rates = self.est if self.est is not None else self.rr
+        res = self.batch.assignments(self.table, assigns, rates, self.w, rate_idx=rate_idx)
+        return -res.objective, res.makespan
+
+    def enumeration(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(-objective, makespan)`` of the assignments ``k`` in ``[start, stop)`` in the oracle's order."""
+        job = self.job
+        n, p = job.scenario.n_uavs, len(job.pending)
+        negobj, span = np.empty(stop - start), np.empty(stop - start)
+        pend = np.asarray(job.pending, dtype=np.int64)
+        for c0 in range(start, stop, _CHUNK):
+            ks = np.arange(c0, min(c0 + _CHUNK, stop), dtype=np.int64)
+            digits = (ks[:, None] // n ** np.arange(p - 1, -1, -1, dtype=np.int64)[None, :]) % n  # [K, P]
+            assigns = np.repeat(np.asarray(job.fixed, dtype=np.int64)[None, :], len(ks), axis=0)
+            assigns[:, pend] = digits
+            sl = slice(c0 - start, c0 - start + len(ks))
+            negobj[sl], span[sl] = self.scores(assigns)
+        return negobj, span
+
+
+def _oracle_chunk(job: _OracleJob, start: int, stop: int, evaluator: str = "batch") -> tuple[float, ...]:
+    """Best ``(-objective, makespan, k)`` over assignments ``k`` in ``[start, stop)``."""
+    negobj, span = _Scorer(job, evaluator).enumeration(start, stop)
+    if stop <= start:
+        return (math.inf, math.inf, -1)
+    best = int(rank_order(-negobj, span)[0])  # the objective's ranking, ties to the lower k
+    return (float(negobj[best]), float(span[best]), start + best)
 
 
 class Oracle(Method):
@@ -116,6 +207,8 @@ class Oracle(Method):
             :func:`~dualgraph.physics.timeline.simulate`) or
             ``"estimate"``.
         allocator: the allocator method.
+        evaluator: ``"batch"`` (default: the compiled batch evaluator) or ``"python"`` (the engine, one
+            candidate at a time: the reference); the decision does not depend on it.
     """
 
     name = "oracle"
@@ -129,15 +222,18 @@ class Oracle(Method):
         w_time: float = DEFAULT_WEIGHTS.time,
         rates: str = "allocate",
         allocator: str = "kkt",
+        evaluator: str = "batch",
     ):
         if rates not in RATE_MODES:
             raise ValueError(f"rates: must be one of {RATE_MODES}, got {rates!r}")
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
         if n_jobs < 1:
             raise ValueError(f"n_jobs: must be >= 1, got {n_jobs}")
         self.rule = rule or DecisionRule()
         self.max_tasks, self.n_jobs = max_tasks, n_jobs
         self.w_success, self.w_time = w_success, w_time
-        self.rates, self.allocator = rates, allocator
+        self.rates, self.allocator, self.evaluator = rates, allocator, evaluator
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         if scenario.n_tasks > self.max_tasks:
@@ -148,12 +244,13 @@ class Oracle(Method):
         job = _job(scenario, timeline, self.rule, self.w_success, self.w_time, self.rates, self.allocator)
         total = scenario.n_uavs ** len(job.pending)
         if self.n_jobs == 1 or total < 2 * self.n_jobs:
-            best = _oracle_chunk(job, 0, total)
+            best = _oracle_chunk(job, 0, total, self.evaluator)
         else:
             n_chunks = self.n_jobs  # one rate cache per chunk: few large chunks
             bounds = [total * c // n_chunks for c in range(n_chunks + 1)]
             with ProcessPoolExecutor(max_workers=self.n_jobs) as ex:
-                best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:]))
+                ev = itertools.repeat(self.evaluator)
+                best = min(ex.map(_oracle_chunk, itertools.repeat(job), bounds[:-1], bounds[1:], ev))
         return _decision(job.topo, list(job.rows), job.assign(best[2]))
 
 
@@ -171,7 +268,7 @@ def _job(
 ) -> _OracleJob:
     """The search state of one decision: the timeline, pending / fixed tasks and ``rule``'s table."""
     base, pending, fixed = _state(scenario, timeline)
-    topo, rows = rule.table(scenario)
+    topo, rows = scenario.memo(("rule_table", rule), rule.table)  # deterministic rules: one table each
     return _OracleJob(
         scenario, base, tuple(pending), tuple(fixed), topo, tuple(map(tuple, rows)),
         w_success, w_time, rates, allocator,
@@ -184,28 +281,25 @@ def assignment_values(
     rule: DecisionRule = STRONG_RULE,
     w_success: float = DEFAULT_WEIGHTS.success,
     w_time: float = DEFAULT_WEIGHTS.time,
+    evaluator: str = "batch",
 ) -> tuple[list[int], np.ndarray]:
     """The oracle's assignment and, per task m and UAV i, the best objective over every assignment of the
     pending tasks with ``Y_m = i`` (``Q[m, i]``, NaN on started tasks), under ``rule``.
 
     The same enumeration and ordering as :class:`Oracle` (its argmax is the oracle's decision); the values
-    label the imitation stage (:mod:`dualgraph.rl.imitation`). Shapes: ``Q`` ``[M, N]``.
+    label the imitation stage (:mod:`dualgraph.rl.imitation`). Shapes: ``Q`` ``[M, N]``. ``evaluator``:
+    as :class:`Oracle`'s (same values).
     """
     job = _job(scenario, timeline, rule, w_success, w_time)
     pending = job.pending
     n, p = scenario.n_uavs, len(pending)
-    cache = _RateCache(job)
-    obj = np.empty(n**p)
-    keys = []
-    for k in range(n**p):
-        out = _play(job, k, cache)
-        obj[k] = objective(out, w_success, w_time)
-        keys.append(rank_key(out, w_success, w_time))
+    negobj, span = _Scorer(job, evaluator).enumeration(0, n**p)
+    obj = -negobj
     q = np.full((scenario.n_tasks, n), np.nan)
     table = obj.reshape((n,) * p)
     for a, m in enumerate(pending):
         q[m] = table.max(axis=tuple(b for b in range(p) if b != a)) if p > 1 else table
-    return job.assign(best_index(keys)), q  # the oracle's ranking: objective, makespan, index
+    return job.assign(int(rank_order(obj, span)[0])), q  # the oracle's ranking: objective, makespan, index
 
 
 def local_assignment_values(
@@ -218,6 +312,7 @@ def local_assignment_values(
     max_sweeps: int = 8,
     refine: int = 1,
     heft_start: bool = True,
+    evaluator: str = "batch",
 ) -> tuple[list[int], np.ndarray, int]:
     """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
     (change one pending task's UAV) from each start, under ``rule``.
@@ -231,58 +326,103 @@ def local_assignment_values(
     (:func:`~dualgraph.physics.objective.rank_key`: objective, then makespan, then first evaluated).
     ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the same local
     search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
-    ``Y_m = i``. About
-    ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``.
+    ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of
+    ``N^P``; each sweep's moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
     """
     if max_sweeps < 1:
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
     if refine < 0:
         raise ValueError(f"refine: must be >= 0, got {refine}")
     job = _job(scenario, timeline, rule, w_success, w_time)
-    n = scenario.n_uavs
-    cache = _RateCache(job)
-    seen: dict[tuple[int, ...], tuple[float, float]] = {}
-
-    def value(a: tuple[int, ...]) -> tuple[float, float]:
-        v = seen.get(a)
-        if v is None:
-            v = seen[a] = rank_key(_play_assign(job, a, cache), w_success, w_time)
-        return v
-
+    search = _LocalSearch(job, _Scorer(job, evaluator))
     firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
+    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
+        search.descend(cur, max_sweeps, job.pending)
+    if refine and len(job.pending) > 1:
+        search.score_ahead()
+        for m in job.pending:
+            others = [k for k in job.pending if k != m]
+            for i in range(scenario.n_uavs):
+                search.descend(search.best_with(m, i), refine, others)
+    seen = search.seen
+    q = _row_values(seen, job.pending, (scenario.n_tasks, scenario.n_uavs))
+    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
+    return list(arg), q, len(seen)
 
-    def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
-        best = value(cur)
+
+class _LocalSearch:
+    """The state of :func:`local_assignment_values`: ``seen`` (the evaluated assignments in evaluation
+    order, with their ``(-objective, makespan)``), ``scored`` (also those scored ahead) and the first best
+    evaluated assignment per ``(m, i)``. Each sweep's moves are scored in one batch."""
+
+    def __init__(self, job: _OracleJob, scorer: _Scorer):
+        self.job, self.scorer, self.n = job, scorer, job.scenario.n_uavs
+        self.seen: dict[tuple[int, ...], tuple[float, float]] = {}
+        self.scored: dict[tuple[int, ...], tuple[float, float]] = {}
+        self.best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}
+
+    def score(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Score the ``cands`` not scored yet in one batch (``base``: they are moves from it)."""
+        new = list(dict.fromkeys(a for a in cands if a not in self.scored))
+        if not new:
+            return
+        scorer, arr, idx = self.scorer, np.asarray(new, dtype=np.int64), None
+        big = len(self.job.pending) > 62  # beyond bit masks: rate rows of the moves one by one
+        if base is not None and big and scorer.evaluator == "batch" and scorer.est is None:
+            idx = scorer.move_indices(base, arr)
+        negobj, span = scorer.scores(arr, idx)
+        self.scored.update(zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True))
+
+    def values(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Evaluate ``cands``: ``seen`` takes the new ones in the given order (the order one evaluation
+        after the other would insert them), with their scores."""
+        self.score(cands, base)
+        seen, best_at, pending = self.seen, self.best_at, self.job.pending
+        for a in cands:
+            if a not in seen:
+                v = seen[a] = self.scored[a]
+                for m in pending:
+                    b = best_at.get((m, a[m]))
+                    if b is None or v < b[0]:
+                        best_at[(m, a[m])] = (v, a)
+
+    def moves(self, cur: tuple[int, ...], free: Sequence[int], stay: bool = False) -> list[tuple[int, ...]]:
+        """The single-task moves of the ``free`` tasks from ``cur`` (``stay``: also ``cur`` itself)."""
+        n = self.n
+        return [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if stay or i != cur[m]]
+
+    def descend(self, cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
+        """Best-improvement sweeps of single-task moves of the ``free`` tasks from ``cur``."""
+        self.values([cur])
+        best = self.seen[cur]
         for _ in range(sweeps):
+            moves = self.moves(cur, free)
+            self.values(moves, cur)
             move = None
-            for m in free:
-                for i in range(n):
-                    if i != cur[m]:
-                        a = cur[:m] + (i,) + cur[m + 1 :]
-                        v = value(a)
-                        if v < best:
-                            best, move = v, a
+            for a in moves:  # the first strictly better than the best so far: best improvement
+                v = self.seen[a]
+                if v < best:
+                    best, move = v, a
             if move is None:
                 return
             cur = move
-        for m in free:  # the sweep limit stopped it: evaluate every single move around the last point
-            for i in range(n):
-                value(cur[:m] + (i,) + cur[m + 1 :])
+        self.values(self.moves(cur, free, stay=True), cur)  # the sweep limit stopped it: every move around
 
-    def best_with(m: int, i: int) -> tuple[int, ...]:
-        with_i = [a for a in seen if a[m] == i]
-        return with_i[best_index(seen[a] for a in with_i)]
+    def best_with(self, m: int, i: int) -> tuple[int, ...]:
+        """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
+        return self.best_at[(m, i)][1]
 
-    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
-        descend(cur, max_sweeps, job.pending)
-    if refine and len(job.pending) > 1:
-        for m in job.pending:
-            others = [k for k in job.pending if k != m]
-            for i in range(n):
-                descend(best_with(m, i), refine, others)
-    q = _row_values(seen, job.pending, (scenario.n_tasks, n))
-    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
-    return list(arg), q, len(seen)
+    def score_ahead(self) -> None:
+        """Score ahead, in one batch, the first sweep of every (m, i) refinement from its start as it is
+        now (most starts coincide); the refinements then run in order as before and ``seen`` (what they
+        evaluate, in order) is unchanged: scoring ahead only moves work into fewer batches."""
+        pending, ahead = self.job.pending, {}
+        for m in pending:
+            others = [k for k in pending if k != m]
+            for i in range(self.n):
+                ahead.update(dict.fromkeys(self.moves(self.best_with(m, i), others)))
+        if len(ahead) <= _AHEAD:
+            self.score(list(ahead))
 
 
 def _row_values(
@@ -343,7 +483,8 @@ class LocalSearch(Method):
     ``max_sweeps``. About ``sweeps x P (N - 1)`` simulations per decision (tens of ms at N = 5, M = 6).
 
     Args:
-        rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective.
+        rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective;
+        evaluator: as :class:`Oracle`'s.
     """
 
     name = "local_search"
@@ -354,12 +495,17 @@ class LocalSearch(Method):
         max_sweeps: int = 8,
         w_success: float = DEFAULT_WEIGHTS.success,
         w_time: float = DEFAULT_WEIGHTS.time,
+        evaluator: str = "batch",
     ):
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
         self.rule = rule or STRONG_RULE
         self.max_sweeps, self.w_success, self.w_time = max_sweeps, w_success, w_time
+        self.evaluator = evaluator
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         best, _, _ = local_assignment_values(
-            scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0
-        )
+            scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0,
+            evaluator=self.evaluator,
+        )  # fmt: skip
         return self.rule.build(scenario, best)

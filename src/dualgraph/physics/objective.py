@@ -3,9 +3,9 @@
 - :class:`RewardWeights`: ``omega_1`` (per completed task), ``omega_2`` (per second of makespan) and
   ``omega_3`` (penalty of a decision whose retained graph is disconnected); defaults 1, 0.05 /s, 2.
 - :func:`objective`: the terminal part ``omega_1 N_succ - omega_2 T_total``.
-- :func:`rank_key` / :func:`best_index`: how decisions held to the end are ranked everywhere (the oracles,
-  the local search, the policy's best-of-K and plans): the higher objective first, then the shorter
-  makespan, then the lower index (the first candidate).
+- :func:`rank_key` / :func:`best_index` (:func:`rank_order` on arrays): how decisions held to the end are
+  ranked everywhere (the oracles, the local search, the policy's best-of-K and plans): the higher objective
+  first, then the shorter makespan, then the lower index (the first candidate).
 - :func:`algebraic_connectivity` / :func:`is_connected`: ``lambda_2`` of the Laplacian of the retained
   topology, connected when ``lambda_2 >`` :data:`LAMBDA2_TOL` (always for a single UAV).
 """
@@ -66,6 +66,14 @@ def best_index(keys: Iterable[tuple[float, ...]]) -> int:
     if best_key is None:
         raise ValueError("keys: need at least one key to rank")
     return best
+
+
+def rank_order(objectives: Any, makespans: Any) -> np.ndarray:
+    """Candidate indices best first by :func:`rank_key` over arrays (batch evaluations): the higher
+    objective, then the shorter makespan, then the lower index; ``rank_order(...)[0]`` is
+    :func:`best_index` of the keys ``(-objective, makespan)``."""
+    obj = np.asarray(objectives, dtype=float)
+    return np.lexsort((np.arange(len(obj)), np.asarray(makespans, dtype=float), -obj))
 
 
 def algebraic_connectivity(n: int, topology: Iterable[Sequence[int]]) -> float:
