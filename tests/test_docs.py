@@ -27,6 +27,9 @@ PAGES = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglo
 FENCE = re.compile(r"^```(?P<info>[^\n`]*)\n(?P<body>.*?)^```[ \t]*$", re.M | re.S)
 SLOW = "<!-- doctest: slow -->"
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+# a long decision's progress lines on stderr (``heft: 1 of 2 tasks placed (2.1 s)``) depend on the machine's
+# speed (and on a first call compiling the batch evaluator), so the pages do not show them
+PROGRESS = re.compile(r"^\w+: \d+ of \d+ tasks placed \([\d.]+ s\)\n", re.M)
 
 
 @dataclass(frozen=True)
@@ -115,7 +118,7 @@ def test_console_examples_print_what_the_page_shows(page, with_slow, tmp_path):
             assert cmd.startswith(("python -m dualgraph ", "python scripts/")), f"{where}: {cmd}"
             full = sys.executable + cmd[len("python") :].replace(" scripts/", f" {ROOT / 'scripts'}/", 1)
             p = subprocess.run(full, shell=True, capture_output=True, text=True, cwd=tmp_path, timeout=300)
-            got = (p.stdout + p.stderr).strip() + "\n"
+            got = (p.stdout + PROGRESS.sub("", p.stderr)).strip() + "\n"
             assert checker.check_output(want, got, FLAGS), (
                 f"{where}: $ {cmd}\n--- page\n{want}--- printed\n{got}"
             )
