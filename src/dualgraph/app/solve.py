@@ -97,12 +97,14 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="cpu", help="device of the policy")
     p.add_argument(
         "--plan",
-        choices=("auto", "epoch", "rollout", "search", "search_heft"),
+        choices=("auto", "epoch", "rollout", "search", "search_local", "search_heft"),
         default="auto",
         help="the policy's decision: 'epoch' = this epoch's (the paper); 'rollout' = the better (simulated) "
         "of it and the policy's own episode played forward and compiled into one decision; 'auto' "
-        "(default) = rollout for the one decision at t = 0, epoch with --replan; 'search' / 'search_heft' = "
-        "its assignment improved by local search (also from HEFT's)",
+        "(default) = rollout for the one decision at t = 0, epoch with --replan; 'search' = the learned "
+        "search (moves ranked by the policy, simulated in batches, best improving one taken; never worse "
+        "than the epoch decision); 'search_local' / 'search_heft' = its assignment improved by plain local "
+        "search (also from HEFT's)",
     )
     p.add_argument(
         "--replan",

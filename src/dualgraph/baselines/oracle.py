@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -263,6 +264,54 @@ class Oracle(Method):
 STRONG_RULE = DecisionRule("all", "aware")  # the reference oracle's rule: every candidate link, aware split
 
 
+class SearchBudget:
+    """An anytime search's budget: at most ``max_evals`` candidate evaluations (simulations) and / or
+    ``max_ms`` milliseconds of wall time from construction (``None``: unlimited). Shared by
+    :func:`local_assignment_values` and the learned search (:mod:`dualgraph.nn.search`) so the two are
+    compared at equal budgets."""
+
+    CHUNK = 128  # candidates per batch while a time limit is set (the clock is read between batches)
+
+    def __init__(self, max_evals: int | None = None, max_ms: float | None = None):
+        if max_evals is not None and (
+            isinstance(max_evals, bool) or int(max_evals) != max_evals or max_evals < 1
+        ):
+            raise ValueError(f"max_evals: must be a positive int or None, got {max_evals!r}")
+        if max_ms is not None and not (math.isfinite(max_ms) and max_ms > 0):
+            raise ValueError(f"max_ms: must be a positive number of milliseconds or None, got {max_ms!r}")
+        self.max_evals = None if max_evals is None else int(max_evals)
+        self.max_ms = None if max_ms is None else float(max_ms)
+        self.t0 = time.perf_counter()
+        self.used = 0
+
+    @property
+    def unlimited(self) -> bool:
+        return self.max_evals is None and self.max_ms is None
+
+    def elapsed_ms(self) -> float:
+        return (time.perf_counter() - self.t0) * 1e3
+
+    def left(self) -> int | None:
+        """Evaluations still allowed (``None``: no count limit); 0 once the time is up."""
+        if self.max_ms is not None and self.elapsed_ms() >= self.max_ms:
+            return 0
+        return None if self.max_evals is None else max(self.max_evals - self.used, 0)
+
+    @property
+    def spent(self) -> bool:
+        return self.left() == 0
+
+    def take(self, k: int) -> int:
+        """How many of ``k`` candidates to score in the next batch (all while unlimited; up to
+        :attr:`CHUNK` at a time under a time limit); counts them as used."""
+        left = self.left()
+        k = k if left is None else min(k, left)
+        if self.max_ms is not None:
+            k = min(k, self.CHUNK)
+        self.used += k
+        return k
+
+
 def _job(
     scenario: Scenario,
     timeline: Timeline | None,
@@ -320,6 +369,8 @@ def local_assignment_values(
     refine: int = 1,
     heft_start: bool = True,
     evaluator: str = "batch",
+    max_evals: int | None = None,
+    max_ms: float | None = None,
 ) -> tuple[list[int], np.ndarray, int]:
     """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
     (change one pending task's UAV) from each start, under ``rule``.
@@ -335,6 +386,13 @@ def local_assignment_values(
     pinned, from the best evaluated assignment with ``Y_m = i``. About
     ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``; each sweep's
     moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
+
+    Anytime (:class:`SearchBudget`): ``max_evals`` caps the simulations (the count returned, starts
+    included) and ``max_ms`` the wall time from the call (HEFT's start included; under a time limit the
+    sweeps are scored in batches of :attr:`SearchBudget.CHUNK` and the clock is read between them). When
+    the budget runs out mid-sweep, the best move among those scored is taken if it improves and the search
+    stops (no final sweep; ``Q`` rows may keep NaN entries). Without a budget (default) the search is the
+    unbudgeted one above, number for number.
     """
     from dualgraph.baselines.heft import HEFT
 
@@ -342,6 +400,7 @@ def local_assignment_values(
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
     if refine < 0:
         raise ValueError(f"refine: must be >= 0, got {refine}")
+    budget = SearchBudget(max_evals, max_ms)
     job = _job(scenario, timeline, rule, w_success, w_time)
     n = scenario.n_uavs
     scorer = _Scorer(job, evaluator)
@@ -352,6 +411,15 @@ def local_assignment_values(
         """Score the unseen ``cands`` (moves from ``base`` if given) in one batch; ``seen`` keeps them in
         the given order (the order one evaluation after the other would insert them)."""
         new = list(dict.fromkeys(a for a in cands if a not in seen))
+        if not budget.unlimited:  # anytime: score what the budget allows, batch by batch
+            while new and not budget.spent:
+                k = budget.take(len(new))
+                score(new[:k], base)
+                new = new[k:]
+            return
+        score(new, base)
+
+    def score(new: list[tuple[int, ...]], base: tuple[int, ...] | None) -> None:
         if new:
             arr = np.asarray(new, dtype=np.int64)
             idx = None
@@ -392,16 +460,18 @@ def local_assignment_values(
 
     def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
         values([cur])
-        best = seen[cur]
+        best = seen.get(cur)
+        if best is None:  # the budget is spent
+            return
         for _ in range(sweeps):
             moves = [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if i != cur[m]]
             values(moves, cur)
             move = None
             for a in moves:  # the first strictly better than the best so far: best improvement
-                v = seen[a]
-                if v < best:
+                v = seen.get(a)  # None: not scored (the budget ran out)
+                if v is not None and v < best:
                     best, move = v, a
-            if move is None:
+            if move is None or budget.spent:
                 return
             cur = move
         # the sweep limit stopped it: evaluate every single move around the last point
@@ -417,12 +487,15 @@ def local_assignment_values(
         for m in job.pending:
             others = [k for k in job.pending if k != m]
             for i in range(n):
-                descend(best_with(m, i), refine, others)
+                if (m, i) in best_at and not budget.spent:
+                    descend(best_with(m, i), refine, others)
     q = np.full((scenario.n_tasks, n), np.nan)
     for a, (negobj, _) in seen.items():
         for m in job.pending:
             if not q[m, a[m]] >= -negobj:  # NaN or lower
                 q[m, a[m]] = -negobj
+    if not seen:  # the time was up before the first simulation: the first start, unscored
+        return list(firsts[0]), q, 0
     arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
     return list(arg), q, len(seen)
 
@@ -437,7 +510,9 @@ class LocalSearch(Method):
 
     Args:
         rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective;
-        evaluator: as :class:`Oracle`'s.
+        evaluator: as :class:`Oracle`'s; max_evals, max_ms: an anytime budget per decision
+        (:class:`SearchBudget`: simulations, wall milliseconds including HEFT's start; ``None``, the
+        default: until no move improves or ``max_sweeps``, the unbudgeted search).
     """
 
     name = "local_search"
@@ -449,16 +524,20 @@ class LocalSearch(Method):
         w_success: float = DEFAULT_WEIGHTS.success,
         w_time: float = DEFAULT_WEIGHTS.time,
         evaluator: str = "batch",
+        max_evals: int | None = None,
+        max_ms: float | None = None,
     ):
         if evaluator not in EVALUATORS:
             raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
+        SearchBudget(max_evals, max_ms)  # checks the values
         self.rule = rule or STRONG_RULE
         self.max_sweeps, self.w_success, self.w_time = max_sweeps, w_success, w_time
-        self.evaluator = evaluator
+        self.evaluator, self.max_evals, self.max_ms = evaluator, max_evals, max_ms
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         best, _, _ = local_assignment_values(
             scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0,
-            evaluator=self.evaluator,
+            evaluator=self.evaluator, max_evals=self.max_evals, max_ms=self.max_ms,
         )  # fmt: skip
-        return self.rule.build(scenario, best)
+        topo, rows = scenario.memo(("rule_table", self.rule), self.rule.table)  # = rule.build, memoised
+        return _decision(topo, rows, best)

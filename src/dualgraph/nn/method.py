@@ -155,7 +155,7 @@ def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | N
     return Decision.from_arrays(assign, adj, x)
 
 
-PLANS = ("epoch", "rollout", "search", "search_heft")
+PLANS = ("epoch", "rollout", "search", "search_local", "search_heft")
 
 
 class PolicyMethod(Method):
@@ -180,11 +180,21 @@ class PolicyMethod(Method):
             the UAV and split it had when its sensing started, over the union of the epochs' links. The
             epoch decision and the compiled plan are both simulated to the end, held fixed; the better
             (objective, then makespan; ties to the epoch decision) is returned. Costs one policy episode
-            (about M forwards) and two simulations per decision. ``"search"`` (beyond the paper): the epoch
-            decision's assignment improved by :func:`~dualgraph.baselines.oracle.local_assignment_values`
-            (single-task moves under the reference oracle's rule, every candidate link and the aware split,
-            each simulated to the end); the better of it and the epoch decision (with the policy's own X) is
-            returned. ``"search_heft"``: the same search also started from HEFT's assignment.
+            (about M forwards) and two simulations per decision. ``"search"`` (beyond the paper): the
+            learned search :func:`~dualgraph.nn.search.learned_search` with its defaults: one forward pass;
+            the epoch decision (its own A and X) and the 64 most probable joint assignments of the
+            policy's Y distribution are simulated; from the best, single-task moves ranked by the policy's
+            log-probabilities are simulated 8 to 64 at a time under the reference oracle's rule (every
+            candidate link, the aware split) and the best improving one is taken, until a local optimum,
+            for the best 2 starts; the best scored decision is returned (the epoch decision unless
+            something scored better, so never worse than it). ``"search_local"`` (the ``"search"`` plan
+            before the learned search, kept for the earlier results): the epoch decision's assignment
+            improved by :func:`~dualgraph.baselines.oracle.local_assignment_values` (best-improvement
+            single-task moves, every move of a sweep simulated, under the same rule); the better of it
+            and the epoch decision (with the policy's own X) is returned. ``"search_heft"``: that search
+            also started from HEFT's assignment.
+        max_evals, max_ms: the anytime budget of the search plans (simulations, wall milliseconds per
+            decision; :class:`~dualgraph.baselines.oracle.SearchBudget`); ``None`` (default): unbudgeted.
     """
 
     def __init__(
@@ -199,6 +209,8 @@ class PolicyMethod(Method):
         device: str | None = None,
         threads: int | None = INFERENCE_THREADS,
         plan: str = "epoch",
+        max_evals: int | None = None,
+        max_ms: float | None = None,
     ):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
             raise ValueError(f"threads: must be a positive int or None, got {threads!r}")
@@ -210,6 +222,10 @@ class PolicyMethod(Method):
             policy = policy.to(resolve_device(device))
         self.policy, self.mode, self.k, self.selector, self.name = policy.eval(), mode, k, selector, name
         self.omega, self.threads, self.plan = omega, threads, plan
+        from dualgraph.baselines.oracle import SearchBudget
+
+        SearchBudget(max_evals, max_ms)  # checks the values
+        self.max_evals, self.max_ms = max_evals, max_ms
         self.gen = torch.Generator().manual_seed(seed)
 
     @classmethod
@@ -225,18 +241,30 @@ class PolicyMethod(Method):
         with torch_threads(self.threads):
             if self.plan == "rollout":
                 return self._rollout(scenario, timeline)
-            if self.plan in ("search", "search_heft"):
+            if self.plan == "search":
+                return self._learned(scenario, timeline)
+            if self.plan in ("search_local", "search_heft"):
                 return self._search(scenario, timeline)
             return self._decide(scenario, timeline)
 
+    def _learned(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
+        """``plan="search"``: the learned search (class docstring)."""
+        from dualgraph.nn.search import learned_search
+
+        return learned_search(
+            self.policy, scenario, timeline, self.max_evals, self.max_ms, generator=self.gen,
+            w_success=self.omega[0], w_time=self.omega[1],
+        ).decision  # fmt: skip
+
     def _search(self, scenario: Scenario, timeline: Timeline | None) -> Decision:
-        """``plan="search"`` / ``"search_heft"``: local search from the epoch decision (class docstring)."""
+        """``plan="search_local"`` / ``"search_heft"``: local search from the epoch decision (class
+        docstring)."""
         from dualgraph.baselines.oracle import STRONG_RULE, local_assignment_values
 
         own = self._decide(scenario, timeline)
         best, _, _ = local_assignment_values(
             scenario, timeline, STRONG_RULE, *self.omega, starts=[own.assign], refine=0,
-            heft_start=self.plan == "search_heft",
+            heft_start=self.plan == "search_heft", max_evals=self.max_evals, max_ms=self.max_ms,
         )  # fmt: skip
         found = STRONG_RULE.build(scenario, best)
         tl0 = timeline if timeline is not None else Timeline(scenario)

@@ -1,0 +1,217 @@
+"""Quality vs decision time of the allocators, one decision at t = 0, paired on held-out scenarios.
+
+For each size group, scenarios of our generator from fixed seeds (default the test seeds ``10_000_000 + k``,
+complexity ``--complexity``); each method decides once at t = 0 and its decision is simulated to the end,
+held fixed (rates from ``allocate``, :func:`dualgraph.physics.timeline.simulate`). Methods run
+**interleaved in one process** (per scenario, every method in turn, the order rotated per scenario; a fresh
+:class:`~dualgraph.physics.scenario.Scenario` object per call, so no method reuses another's per-scenario
+caches) so that the load of a shared machine affects all of them alike. Decision time: wall seconds of one
+``decide`` (warm: numba kernels compiled and the policy's trace built on a warm-up scenario first).
+
+Gap: ``(makespan - reference makespan) / reference makespan`` where the reference is, at 5 x 1..6, the
+strong oracle (every assignment under every candidate link and the aware split) and, at the larger sizes,
+the **best known solution**: the best decision (objective, then makespan) of every method run on the
+scenario and of a long learned search (``--long``: starts 16, descents 4, no budget). Paired differences
+with 95 % CI (:func:`dualgraph.evaluation.stats.ci`).
+
+    python scripts/bench_quality_time.py --groups 5x1-6:60,10x20:12,20x50:6 --out results/quality_time
+
+Writes ``episodes.csv`` (one row per scenario and method), ``summary.csv`` and ``table.md`` to ``--out``.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import math  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections import defaultdict  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import torch  # noqa: E402
+
+from dualgraph.baselines import make_method  # noqa: E402
+from dualgraph.baselines.oracle import STRONG_RULE, LocalSearch, Oracle  # noqa: E402
+from dualgraph.evaluation.seeds import scenario_for_seed  # noqa: E402
+from dualgraph.evaluation.stats import ci  # noqa: E402
+from dualgraph.nn.method import PolicyMethod, load_policy  # noqa: E402
+from dualgraph.nn.search import learned_search  # noqa: E402
+from dualgraph.physics.objective import objective  # noqa: E402
+from dualgraph.physics.timeline import simulate  # noqa: E402
+
+# evaluation budgets per size group (simulations): local_search and the learned search at each
+BUDGETS = {"5x1-6": (10, 25, 50), "10x20": (100, 250, 500, 1000), "20x50": (250, 500, 1000, 2000, 4000)}
+LONG = {"starts": 16, "descents": 4}  # the best-known search (no budget)
+
+
+def parse_groups(text: str) -> list[tuple[str, int, tuple[int, ...], int]]:
+    """``"5x1-6:60,20x50:6"`` → ``[(label, N, Ms, count)]`` (M cycles through its range)."""
+    out = []
+    for part in text.split(","):
+        size, count = part.split(":")
+        n, ms = size.split("x")
+        lo, _, hi = ms.partition("-")
+        out.append((size, int(n), tuple(range(int(lo), int(hi or lo) + 1)), int(count)))
+    return out
+
+
+class Learned:
+    """The learned search as a method (``nn.search.learned_search``) with a fixed configuration."""
+
+    def __init__(self, policy, **kw):
+        self.policy, self.kw, self.last = policy, kw, None
+
+    def decide(self, scenario, timeline=None):
+        self.last = learned_search(self.policy, scenario, timeline, **self.kw)
+        return self.last.decision
+
+
+def methods(group: str, policy) -> list[tuple[str, str, object]]:
+    """``(name, budget label, method)`` of one size group."""
+    out: list[tuple[str, str, object]] = [
+        ("greedy", "", make_method("greedy")),
+        ("heft", "", make_method("heft")),
+        ("heft_all", "", make_method("heft_all")),
+        ("local_search", "default", LocalSearch()),
+        ("policy_k1", "", PolicyMethod(policy)),
+        ("policy_k16_sim", "", PolicyMethod(policy, k=16, selector="simulator")),
+        ("policy_search_local", "default", PolicyMethod(policy, plan="search_local")),
+        ("learned", "default", Learned(policy, own=False, traced=True)),
+        ("policy_search", "default", PolicyMethod(policy, plan="search")),
+    ]
+    for b in BUDGETS[group]:
+        out.append(("local_search", str(b), LocalSearch(max_evals=b)))
+        out.append(("learned", str(b), Learned(policy, max_evals=b, own=False, traced=True)))
+    b = BUDGETS[group][-1]
+    out.append(
+        ("learned_random_order", str(b), Learned(policy, max_evals=b, own=False, traced=True, order="random"))
+    )
+    return out
+
+
+def score(sc, dec) -> tuple[float, float, int]:
+    out = simulate(sc, dec)
+    return objective(out), out.makespan, out.n_success
+
+
+def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search):
+    meths = methods(group, policy)
+    warm = scenario_for_seed(seed0 - 1, n, ms[-1], complexity)  # not one of the measured scenarios
+    for _, _, m in meths:
+        m.decide(warm)
+        m.decide(scenario_for_seed(seed0 - 1, n, ms[-1], complexity))
+    for k in range(count):
+        seed, m_tasks = seed0 + k, ms[k % len(ms)]
+        res = []
+        rot = k % len(meths)
+        for name, budget, meth in meths[rot:] + meths[:rot]:
+            sc = scenario_for_seed(seed, n, m_tasks, complexity)
+            if hasattr(meth, "reset"):
+                meth.reset(seed)
+            t0 = time.perf_counter()
+            dec = meth.decide(sc)
+            dt = time.perf_counter() - t0
+            obj, span, succ = score(sc, dec)
+            evals = meth.last.evals if isinstance(meth, Learned) else ""
+            res.append(dict(method=name, budget=budget, objective=obj, makespan=span, n_success=succ,
+                            decision_time=dt, evals=evals))  # fmt: skip
+        sc = scenario_for_seed(seed, n, m_tasks, complexity)
+        t0 = time.perf_counter()
+        if group.startswith("5x"):
+            ref_dec, ref_name = Oracle(STRONG_RULE).decide(sc), "oracle"
+        else:
+            ref_dec, ref_name = learned_search(policy, sc, **LONG, own=False).decision, "long_learned"
+        ref_time = time.perf_counter() - t0
+        obj, span, succ = score(sc, ref_dec)
+        res.append(dict(method=ref_name, budget="", objective=obj, makespan=span, n_success=succ,
+                        decision_time=ref_time, evals=""))  # fmt: skip
+        if group.startswith("5x"):
+            ref = res[-1]
+        else:  # best known: the best decision of any run on this scenario
+            ref = min(res, key=lambda r: (-r["objective"], r["makespan"]))
+        for r in res:
+            r.update(group=group, seed=seed, n_uavs=n, n_tasks=m_tasks, complexity=complexity,
+                     ref_makespan=ref["makespan"], ref_objective=ref["objective"], ref_method=ref["method"],
+                     gap=(r["makespan"] - ref["makespan"]) / ref["makespan"])  # fmt: skip
+            rows.append(r)
+        print(f"{group} seed {seed} M={m_tasks}: ref {ref['method']} {ref['makespan']:.2f}", file=sys.stderr)
+
+
+def summarise(rows):
+    by = defaultdict(dict)
+    for r in rows:
+        by[(r["group"], r["method"], r["budget"])][r["seed"]] = r
+    out = []
+    for (group, method, budget), per in by.items():
+        ls = by.get((group, "local_search", "default"), {})
+        common = sorted(set(per) & set(ls))
+        gap = ci([100 * r["gap"] for r in per.values()])
+        d_span = ci([per[s]["makespan"] - ls[s]["makespan"] for s in common])
+        d_rel = ci([100 * (per[s]["makespan"] - ls[s]["makespan"]) / ls[s]["makespan"] for s in common])
+        ev = [float(r["evals"]) for r in per.values() if r["evals"] != ""]
+        out.append(dict(
+            group=group, method=method, budget=budget, n=len(per),
+            gap_pct=gap[0], gap_ci=gap[1],
+            time_ms=1e3 * statistics.fmean(r["decision_time"] for r in per.values()),
+            time_median_ms=1e3 * statistics.median(r["decision_time"] for r in per.values()),
+            n_success=statistics.fmean(r["n_success"] for r in per.values()),
+            vs_ls_makespan_s=d_span[0], vs_ls_makespan_ci=d_span[1],
+            vs_ls_pct=d_rel[0], vs_ls_pct_ci=d_rel[1],
+            evals=statistics.fmean(ev) if ev else math.nan,
+        ))  # fmt: skip
+    return out
+
+
+def table(summary) -> str:
+    lines = [
+        "| group | method | budget (sims) | n | gap % (95 % CI) | mean time ms "
+        "| vs local_search: makespan s (CI) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in summary:
+        lines.append(
+            f"| {s['group']} | {s['method']} | {s['budget'] or '-'} | {s['n']} | {s['gap_pct']:+.2f} ± "
+            f"{s['gap_ci']:.2f} | {s['time_ms']:.1f} | {s['vs_ls_makespan_s']:+.3f} ± "
+            f"{s['vs_ls_makespan_ci']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--groups", default="5x1-6:60,10x20:12,20x50:6")
+    ap.add_argument("--seed0", type=int, default=10_000_000, help="first seed (default: the test seeds)")
+    ap.add_argument("--complexity", type=float, default=0.3)
+    ap.add_argument("--checkpoint", default="checkpoints/default.pt")
+    ap.add_argument("--out", default="results/quality_time")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    policy = load_policy(args.checkpoint)
+    rows: list[dict] = []
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for group, n, ms, count in parse_groups(args.groups):
+        run_group(group, n, ms, count, args.seed0, args.complexity, policy, rows, LONG)
+        with open(out / "episodes.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        summary = summarise(rows)
+        with open(out / "summary.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(summary[0]))
+            w.writeheader()
+            w.writerows(summary)
+        (out / "table.md").write_text(table(summary))
+    print(table(summarise(rows)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
