@@ -6,7 +6,9 @@ held fixed (rates from ``allocate``, :func:`dualgraph.physics.timeline.simulate`
 **interleaved in one process** (per scenario, every method in turn, the order rotated per scenario; a fresh
 :class:`~dualgraph.physics.scenario.Scenario` object per call, so no method reuses another's per-scenario
 caches) so that the load of a shared machine affects all of them alike. Decision time: wall seconds of one
-``decide`` (warm: numba kernels compiled and the policy's trace built on a warm-up scenario first).
+``decide`` and the process's CPU seconds over it (on a loaded machine the wall time is mostly waiting for a
+core; the CPU time is the work), warm: numba kernels compiled and the policy's trace built on a warm-up
+scenario first.
 
 Gap: ``(makespan - reference makespan) / reference makespan`` where the reference is, at 5 x 1..6, the
 strong oracle (every assignment under every candidate link and the aware split) and, at the larger sizes,
@@ -47,7 +49,11 @@ from dualgraph.physics.objective import objective  # noqa: E402
 from dualgraph.physics.timeline import simulate  # noqa: E402
 
 # evaluation budgets per size group (simulations): local_search and the learned search at each
-BUDGETS = {"5x1-6": (10, 25, 50), "10x20": (100, 250, 500, 1000), "20x50": (250, 500, 1000, 2000, 4000)}
+BUDGETS = {
+    "5x1-6": (10, 25, 50),
+    "10x20": (100, 250, 500, 1000),
+    "20x50": (250, 500, 1000, 1500, 2000, 3000),
+}
 LONG = {"starts": 16, "descents": 4}  # the best-known search (no budget)
 
 
@@ -90,8 +96,12 @@ def methods(group: str, policy) -> list[tuple[str, str, object]]:
         out.append(("local_search", str(b), LocalSearch(max_evals=b)))
         out.append(("learned", str(b), Learned(policy, max_evals=b, own=False, traced=True)))
     b = BUDGETS[group][-1]
+    # ablations at the largest budget: the moves in a random order; one move per batch (no combining)
     out.append(
         ("learned_random_order", str(b), Learned(policy, max_evals=b, own=False, traced=True, order="random"))
+    )
+    out.append(
+        ("learned_single_move", str(b), Learned(policy, max_evals=b, own=False, traced=True, combine=False))
     )
     return out
 
@@ -115,23 +125,23 @@ def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search)
             sc = scenario_for_seed(seed, n, m_tasks, complexity)
             if hasattr(meth, "reset"):
                 meth.reset(seed)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             dec = meth.decide(sc)
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             obj, span, succ = score(sc, dec)
             evals = meth.last.evals if isinstance(meth, Learned) else ""
             res.append(dict(method=name, budget=budget, objective=obj, makespan=span, n_success=succ,
-                            decision_time=dt, evals=evals))  # fmt: skip
+                            decision_time=dt, cpu_time=cpu, evals=evals))  # fmt: skip
         sc = scenario_for_seed(seed, n, m_tasks, complexity)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if group.startswith("5x"):
             ref_dec, ref_name = Oracle(STRONG_RULE).decide(sc), "oracle"
         else:
             ref_dec, ref_name = learned_search(policy, sc, **LONG, own=False).decision, "long_learned"
-        ref_time = time.perf_counter() - t0
+        ref_time, ref_cpu = time.perf_counter() - t0, time.process_time() - c0
         obj, span, succ = score(sc, ref_dec)
         res.append(dict(method=ref_name, budget="", objective=obj, makespan=span, n_success=succ,
-                        decision_time=ref_time, evals=""))  # fmt: skip
+                        decision_time=ref_time, cpu_time=ref_cpu, evals=""))  # fmt: skip
         if group.startswith("5x"):
             ref = res[-1]
         else:  # best known: the best decision of any run on this scenario
@@ -161,6 +171,7 @@ def summarise(rows):
             gap_pct=gap[0], gap_ci=gap[1],
             time_ms=1e3 * statistics.fmean(r["decision_time"] for r in per.values()),
             time_median_ms=1e3 * statistics.median(r["decision_time"] for r in per.values()),
+            cpu_ms=1e3 * statistics.fmean(r["cpu_time"] for r in per.values()),
             n_success=statistics.fmean(r["n_success"] for r in per.values()),
             vs_ls_makespan_s=d_span[0], vs_ls_makespan_ci=d_span[1],
             vs_ls_pct=d_rel[0], vs_ls_pct_ci=d_rel[1],
@@ -171,17 +182,69 @@ def summarise(rows):
 
 def table(summary) -> str:
     lines = [
-        "| group | method | budget (sims) | n | gap % (95 % CI) | mean time ms "
-        "| vs local_search: makespan s (CI) |",
-        "|---|---|---|---|---|---|---|",
+        "| group | method | budget (sims) | n | gap % (95 % CI) | mean wall ms | mean CPU ms "
+        "| vs local_search: makespan s (CI) | vs local_search % (CI) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         lines.append(
             f"| {s['group']} | {s['method']} | {s['budget'] or '-'} | {s['n']} | {s['gap_pct']:+.2f} ± "
-            f"{s['gap_ci']:.2f} | {s['time_ms']:.1f} | {s['vs_ls_makespan_s']:+.3f} ± "
-            f"{s['vs_ls_makespan_ci']:.3f} |"
+            f"{s['gap_ci']:.2f} | {s['time_ms']:.1f} | {s['cpu_ms']:.1f} | {s['vs_ls_makespan_s']:+.3f} ± "
+            f"{s['vs_ls_makespan_ci']:.3f} | {s['vs_ls_pct']:+.2f} ± {s['vs_ls_pct_ci']:.2f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+LABELS = {
+    "greedy": "Greedy", "heft": "HEFT", "heft_all": "HEFT (all links)", "local_search": "local_search",
+    "policy_k1": "policy K = 1", "policy_k16_sim": "policy K = 16 (simulator)",
+    "policy_search_local": "policy + local search (search_local)", "learned": "learned search",
+    "policy_search": "plan=search (learned, own X)", "learned_random_order": "learned, random move order",
+    "learned_single_move": "learned, one move per batch",
+}  # fmt: skip
+
+
+def plot(summary_csv: Path, figures: Path) -> list[Path]:
+    """Gap vs mean CPU time per decision, one panel per size group; budgets joined by lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dualgraph.experiments.plot_style import _color
+    from dualgraph.experiments.plotting import save
+
+    with open(summary_csv) as fh:
+        rows = list(csv.DictReader(fh))
+    groups = list(dict.fromkeys(r["group"] for r in rows))
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.0), squeeze=False)
+    for ax, group in zip(axes[0], groups, strict=True):
+        sel = [r for r in rows if r["group"] == group and r["method"] in LABELS]
+        for method in dict.fromkeys(r["method"] for r in sel):
+            pts = sorted(
+                (float(r["cpu_ms"]), float(r["gap_pct"]), float(r["gap_ci"]))
+                for r in sel
+                if r["method"] == method
+                and (r["budget"] != "default" or method not in ("learned", "local_search"))
+            )
+            default = [r for r in sel if r["method"] == method and r["budget"] == "default"]
+            color = _color(LABELS[method])
+            xs, ys, es = zip(*pts) if pts else ((), (), ())
+            ax.errorbar(
+                xs, ys, yerr=es, marker="o", ms=4, lw=1.2, capsize=2, color=color, label=LABELS[method]
+            )
+            for r in default if method in ("learned", "local_search") else ():
+                ax.plot(float(r["cpu_ms"]), float(r["gap_pct"]), marker="*", ms=11, color=color, ls="none")
+        ref = "strong oracle" if group.startswith("5x") else "best known"
+        ax.set_xscale("log")
+        ax.set_xlabel("mean CPU time per decision (ms, log)")
+        ax.set_ylabel(f"makespan gap to the {ref} (%)")
+        ax.set_title(f"N x M = {group}")
+        ax.grid(alpha=0.3)
+    h, lab = axes[0][0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=4, frameon=False, fontsize=8)
+    fig.tight_layout(rect=(0, 0.14, 1, 1))
+    return save(fig, figures, "quality_time")
 
 
 def main(argv=None) -> int:
@@ -191,7 +254,12 @@ def main(argv=None) -> int:
     ap.add_argument("--complexity", type=float, default=0.3)
     ap.add_argument("--checkpoint", default="checkpoints/default.pt")
     ap.add_argument("--out", default="results/quality_time")
+    ap.add_argument("--plot", action="store_true", help="only draw figures/quality_time from --out's summary")
+    ap.add_argument("--figures", default="figures")
     args = ap.parse_args(argv)
+    if args.plot:
+        print(plot(Path(args.out) / "summary.csv", Path(args.figures)))
+        return 0
     torch.set_num_threads(1)
     policy = load_policy(args.checkpoint)
     rows: list[dict] = []

@@ -185,8 +185,9 @@ class PolicyMethod(Method):
             the epoch decision (its own A and X) and the 64 most probable joint assignments of the
             policy's Y distribution are simulated; from the best, single-task moves ranked by the policy's
             log-probabilities are simulated 8 to 64 at a time under the reference oracle's rule (every
-            candidate link, the aware split) and the best improving one is taken, until a local optimum,
-            for the best 2 starts; the best scored decision is returned (the epoch decision unless
+            candidate link, the aware split) and the best improving one is taken (or several improving
+            moves of a batch applied together, when that scores better), until a local optimum, for the
+            best 2 starts; the best scored decision is returned (the epoch decision unless
             something scored better, so never worse than it). ``"search_local"`` (the ``"search"`` plan
             before the learned search, kept for the earlier results): the epoch decision's assignment
             improved by :func:`~dualgraph.baselines.oracle.local_assignment_values` (best-improvement

@@ -15,7 +15,8 @@ One forward pass of the policy gives, per pending task m and UAV i, the assignme
    ``width`` unscored ones (8 to 64, growing with the number of moves) are simulated in one batch; the best
    of them is taken if it improves (objective, then makespan), and the ranking starts again from the new
    point; otherwise the next ``width`` are scored, until every move around the point has been scored (a
-   local optimum).
+   local optimum). When a batch holds several improving moves, they are also applied together (best first,
+   one per task: each prefix is one more simulation) and the best of all is taken (``combine``).
 4. **Restarts**: the next best start not yet descended, up to ``descents`` (2) descents.
 
 It is anytime (:class:`~dualgraph.baselines.oracle.SearchBudget`): ``max_evals`` caps the simulations
@@ -180,6 +181,7 @@ def learned_search(
     rng: np.random.Generator | None = None,
     own: bool = True,
     traced: bool = False,
+    combine: bool = True,
 ) -> SearchResult:
     """The learned search of the module docstring: one decision from ``timeline`` (``None``: t = 0).
 
@@ -200,6 +202,8 @@ def learned_search(
         own: also simulate the policy's own decision (its topology and split heads) and return it when
             nothing scores better; ``False`` skips those heads and that simulation (the start is then the
             policy's argmax assignment under ``rule``).
+        combine: after each batch, also score its improving moves applied together (best first, one
+            per task: every prefix) and move to the best of all (default; ``False``: the best single move).
         traced: the assignment logits by :func:`traced_assign_logits` (about 2x faster after a one-off
             trace; only with ``own=False``).
 
@@ -273,6 +277,25 @@ def learned_search(
         (k, s, a) for s, (a, k) in enumerate(zip(firsts, keys, strict=True)) if k is not None
     )
 
+    def step(cands: list[tuple[int, ...]], cur: tuple[int, ...], cur_key: Key):
+        """Score ``cands`` (moves from ``cur``) and move to the best improving one; with ``combine``, also
+        score the improving moves applied together (best first, one per task: the prefixes) and move to
+        the best of all. Returns ``(moved, point, key)``."""
+        keys = score(cands, cur)
+        if combine:
+            better = sorted((k, a) for a, k in zip(cands, keys, strict=True) if k is not None and k < cur_key)
+            if len(better) >= 2:
+                combo, done, prefixes = list(better[0][1]), set(), []
+                done.add(next(m for m in pend if combo[m] != cur[m]))
+                for _, a in better[1:]:
+                    m = next(m for m in pend if a[m] != cur[m])
+                    if m not in done:
+                        done.add(m)
+                        combo[m] = a[m]
+                        prefixes.append(tuple(combo))
+                cands, keys = cands + prefixes, keys + score(prefixes, cur)
+        return _step(keys, cands, cur, cur_key)
+
     # 3. + 4. guided descents from the best starts
     shuffle = (rng if rng is not None else np.random.default_rng(0)) if order == "random" else None
     rows = np.arange(len(pend))
@@ -297,12 +320,12 @@ def learned_search(
                 batch.append(cand)
                 if len(batch) == width:
                     cands, free, batch = free + batch, [], []
-                    moved, cur, cur_key = _step(score(cands, cur), cands, cur, cur_key)
+                    moved, cur, cur_key = step(cands, cur, cur_key)
                     if moved or budget.spent:
                         break
             if not moved and not budget.spent and (free or batch):
                 cands = free + batch
-                moved, cur, cur_key = _step(score(cands, cur), cands, cur, cur_key)
+                moved, cur, cur_key = step(cands, cur, cur_key)
             if not moved:
                 break  # a local optimum (every move scored) or the budget is spent
             n_moves += 1
