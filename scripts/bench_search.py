@@ -7,17 +7,20 @@ Commands:
 - ``bench`` (default): on generated scenarios of each size (t = 0, seed 0, complexity 0.5)
 
   * ``cand/s``: the single-task moves of one local-search sweep around HEFT's assignment under the
-    reference oracle's rule (every candidate link, ``aware`` split), each scored to the end with its
-    allocated rates, by the Python engine (fork, apply, run, outcome; rates from the transmitter cache) and
-    by :class:`dualgraph.physics.timeline.batch.BatchEvaluator` (rates from
-    :class:`dualgraph.physics.allocation.incremental.TransmitterRates`, cache cleared per repeat);
-  * ``local_search s``: one ``LocalSearch.decide`` (HEFT start included), batch path; with ``--python``
-    also the Python path (minutes at 20 x 50);
-  * ``oracle s``: one ``Oracle`` decision (the reference rule) at N = 5, M = 6;
-  * ``labels/s``: labelled states per second of :func:`dualgraph.rl.imitation.label_state` on the states
-    of oracle-played episodes at N = 5 (exhaustive labels at M = 5, local labels at M = 6).
+    reference oracle's rule (every candidate link, ``aware`` split; the first ``--cap``), each scored to
+    the end with its allocated rates by the Python engine (fork, apply, run, outcome; rates from the
+    oracle's transmitter cache) and by :class:`dualgraph.physics.timeline.batch.BatchEvaluator` (rates
+    from :class:`dualgraph.physics.allocation.incremental.TransmitterRates`); both start each repeat with
+    an empty rate cache; the scenario's load-independent set-up is done once before, as in a search;
+  * ``local_search s``: one ``LocalSearch.decide`` (HEFT start included) with the batch evaluator and,
+    up to ``--python-max`` = N x M, with the Python engine (the same decision, asserted);
+  * ``oracle``: one ``Oracle`` decision (the reference rule) at N = 5, M = 6, both evaluators;
+  * ``labels/s``: labelled states per second of the imitation labels
+    (:func:`dualgraph.rl.imitation.label_state`'s calls) on the states of label-played episodes at N = 5:
+    exhaustive labels at M = 5, local labels (``exhaustive_upto`` 4, ``refine`` 1) at M = 6, both
+    evaluators (identical labels, checked).
 
-  Medians of ``--repeats``.
+  CPU seconds of this process (the machine may be shared), medians of ``--repeats``.
 - ``fingerprint``: SHA-256 over the outputs of ``Oracle``, ``assignment_values``,
   ``local_assignment_values`` and ``LocalSearch`` (assignments, Q tables as float hex, simulation counts) at
   t = 0 and at every reconfiguration epoch of an oracle-played episode on a fixed set of small scenarios.
@@ -26,7 +29,7 @@ Commands:
 Usage::
 
     python scripts/bench_search.py bench --sizes 5x6,10x20,20x50,50x100 --repeats 3
-    python scripts/bench_search.py fingerprint --count 12
+    python scripts/bench_search.py fingerprint --count 40
 """
 
 from __future__ import annotations
@@ -105,11 +108,6 @@ def _timed(fn, repeats: int) -> tuple[float, float, object]:
     return statistics.median(walls), statistics.median(cpus), out
 
 
-def _fresh(sc) -> None:
-    """Forget the per-scenario caches of the searches (rule tables, transmitter rates, batch constants)."""
-    sc.__dict__.get("_memo", {}).clear()
-
-
 def sweep(sc, cap: int):
     """The job, HEFT's assignment (reference rule) and the first ``cap`` single-task moves from it."""
     from dualgraph.baselines.heft import HEFT
@@ -126,16 +124,16 @@ def bench_candidates(sc, repeats: int, cap: int) -> tuple[float, float]:
     """Candidate evaluations per second (CPU time), Python engine and batch evaluator, same candidates."""
     from dualgraph.baselines.oracle import _Scorer
 
-    job, cur, moves = sweep(sc, cap)
+    job, _, moves = sweep(sc, cap)
 
     def python():
         return _Scorer(job, "python").scores(moves)
 
     def batch():
-        _fresh(sc)
-        scorer = _Scorer(job, "batch")
-        return scorer.scores(moves, scorer.move_indices(cur, moves))
+        scorer = _Scorer(job, "batch")  # a fresh rate cache; the scenario's tables stay memoised
+        return scorer.scores(moves)
 
+    batch()  # per-scenario set-up (rule table, load-independent allocation, kernel constants) once
     _, c_py, ref = _timed(python, max(1, repeats // 2))
     _, c_b, got = _timed(batch, repeats)
     assert all(np.array_equal(a, b) for a, b in zip(ref, got, strict=True)), "batch != python"  # type: ignore[arg-type]
@@ -188,6 +186,12 @@ def bench(args) -> None:
         n, m = (int(v) for v in size.lower().split("x"))
         sc = generate_scenario(np.random.default_rng(0), n, m, 0.5)
         py, fast = bench_candidates(sc, args.repeats, args.cap)
+        if args.candidates_only:
+            print(
+                f"{size:>8} {min(args.cap, m * (n - 1)):>6} {py:>14.0f} {fast:>13.0f} {fast / py:>6.1f}x",
+                flush=True,
+            )
+            continue
         k = min(args.cap, m * (n - 1))
 
         def ls(ev: str, sc=sc):
@@ -203,6 +207,8 @@ def bench(args) -> None:
             f"{size:>8} {k:>6} {py:>14.0f} {fast:>13.0f} {fast / py:>6.1f}x {py_ls:>20} {c_ls:>15.3f}",
             flush=True,
         )
+    if args.candidates_only:
+        return
     sc = generate_scenario(np.random.default_rng(0), 5, 6, 0.5)
     _, c_op, d_p = _timed(lambda: Oracle(STRONG_RULE, evaluator="python").decide(sc), 1)
     _, c_ob, d_b = _timed(lambda: Oracle(STRONG_RULE).decide(sc), args.repeats)
@@ -226,6 +232,7 @@ def main(argv=None) -> int:
     b.add_argument("--cap", type=int, default=300, help="candidates per size (the first moves of a sweep)")
     b.add_argument("--python-max", type=int, default=200, help="largest N*M for the Python local search")
     b.add_argument("--episodes", type=int, default=2, help="label-played episodes per label kind")
+    b.add_argument("--candidates-only", action="store_true", help="only the candidate evaluations")
     f = sub.add_parser("fingerprint", help="SHA-256 of the searches' outputs")
     f.add_argument("--count", type=int, default=12)
     args = p.parse_args(argv)

@@ -18,17 +18,17 @@ from dualgraph.baselines.rules import (
     Pairs,
     Row,
     estimate_rates,
-    fork_timeline,
     pending_rates,
 )
 from dualgraph.physics.decision import Decision
-from dualgraph.physics.objective import DEFAULT_WEIGHTS, objective
+from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key, rank_order
 from dualgraph.physics.scenario import Scenario
-from dualgraph.physics.timeline import Timeline
+from dualgraph.physics.timeline import Timeline, hold
 from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTable
 
 EVALUATORS = ("batch", "python")  # the compiled batch evaluator (default), the Python engine (reference)
 _CHUNK = 1 << 15  # candidates per batch of the exhaustive enumeration
+_AHEAD = 1 << 14  # local search: most candidates scored ahead for the refinements
 
 
 # ---------------------------------------------------------------------------------------------- oracle
@@ -91,15 +91,9 @@ class _RateCache:
 
 
 def _play_assign(job: _OracleJob, assign: Sequence[int], cache: _RateCache, est: dict | None = None):
-    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, simulated to the end."""
-    tl = fork_timeline(job.base)
-    tl.apply(
-        assign,
-        [job.rows[m][i] for m, i in enumerate(assign)],
-        est if est is not None else cache.rates(assign),
-    )
-    tl.run()
-    return tl.outcome()
+    """The outcome of the assignment ``assign`` (all tasks) under the job's rule, held to the end."""
+    rates = est if est is not None else cache.rates(assign)
+    return hold(job.scenario, job.base, _decision(job.topo, job.rows, assign), rates=rates)
 
 
 class _Scorer:
@@ -171,7 +165,7 @@ class _Scorer:
             negobj, span = np.empty(len(assigns)), np.empty(len(assigns))
             for k, a in enumerate(assigns.tolist()):
                 out = _play_assign(self.job, a, self.cache, self.est)
-                negobj[k], span[k] = -objective(out, *self.w), out.makespan
+                negobj[k], span[k] = rank_key(out, *self.w)
             return negobj, span
         rates = self.est if self.est is not None else self.rr
         res = self.batch.assignments(self.table, assigns, rates, self.w, rate_idx=rate_idx)
@@ -198,7 +192,7 @@ def _oracle_chunk(job: _OracleJob, start: int, stop: int, evaluator: str = "batc
     negobj, span = _Scorer(job, evaluator).enumeration(start, stop)
     if stop <= start:
         return (math.inf, math.inf, -1)
-    best = int(np.lexsort((np.arange(stop - start), span, negobj))[0])
+    best = int(rank_order(-negobj, span)[0])  # the objective's ranking, ties to the lower k
     return (float(negobj[best]), float(span[best]), start + best)
 
 
@@ -350,12 +344,11 @@ def assignment_values(
     n, p = scenario.n_uavs, len(pending)
     negobj, span = _Scorer(job, evaluator).enumeration(0, n**p)
     obj = -negobj
-    order = np.lexsort((np.arange(n**p), span, -obj))  # the oracle's key: objective, makespan, index
     q = np.full((scenario.n_tasks, n), np.nan)
     table = obj.reshape((n,) * p)
     for a, m in enumerate(pending):
         q[m] = table.max(axis=tuple(b for b in range(p) if b != a)) if p > 1 else table
-    return job.assign(int(order[0])), q
+    return job.assign(int(rank_order(obj, span)[0])), q  # the oracle's ranking: objective, makespan, index
 
 
 def local_assignment_values(
@@ -380,63 +373,162 @@ def local_assignment_values(
     is the best objective over every assignment *evaluated* with ``Y_m = i``: a max over a subset of the
     exhaustive one, so it never exceeds :func:`assignment_values`'s ``Q`` (tested), and the final sweep
     around the local optimum evaluates every single move, so each pending row is filled. Returns
-    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's key
-    (objective, then makespan, then first evaluated). ``refine`` > 0 then improves every row value: for
-    each (m, i), up to ``refine`` sweeps of the same local search over the other tasks with ``Y_m = i``
-    pinned, from the best evaluated assignment with ``Y_m = i``. About
-    ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of ``N^P``; each sweep's
-    moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
+    ``(assignment, Q, simulations)``; the assignment is the best evaluated one by the oracle's ranking
+    (:func:`~dualgraph.physics.objective.rank_key`: objective, then makespan, then first evaluated).
+    ``refine`` > 0 then improves every row value: for each (m, i), up to ``refine`` sweeps of the same local
+    search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
+    ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of
+    ``N^P``; each sweep's moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
 
     Anytime (:class:`SearchBudget`): ``max_evals`` caps the simulations (the count returned, starts
     included) and ``max_ms`` the wall time from the call (HEFT's start included; under a time limit the
     sweeps are scored in batches of :attr:`SearchBudget.CHUNK` and the clock is read between them). When
     the budget runs out mid-sweep, the best move among those scored is taken if it improves and the search
-    stops (no final sweep; ``Q`` rows may keep NaN entries). Without a budget (default) the search is the
-    unbudgeted one above, number for number.
+    stops (no final sweep, no scoring ahead; ``Q`` rows may keep NaN entries). Without a budget (default)
+    the search is the unbudgeted one above, number for number.
     """
-    from dualgraph.baselines.heft import HEFT
-
     if max_sweeps < 1:
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
     if refine < 0:
         raise ValueError(f"refine: must be >= 0, got {refine}")
     budget = SearchBudget(max_evals, max_ms)
     job = _job(scenario, timeline, rule, w_success, w_time)
-    n = scenario.n_uavs
-    scorer = _Scorer(job, evaluator)
-    seen: dict[tuple[int, ...], tuple[float, float]] = {}
-    best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}  # (m, i): first best
+    search = _LocalSearch(job, _Scorer(job, evaluator), budget)
+    firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
+    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
+        search.descend(cur, max_sweeps, job.pending)
+    if refine and len(job.pending) > 1:
+        if budget.unlimited:
+            search.score_ahead()
+        for m in job.pending:
+            others = [k for k in job.pending if k != m]
+            for i in range(scenario.n_uavs):
+                if (m, i) in search.best_at and not budget.spent:  # always, without a budget
+                    search.descend(search.best_with(m, i), refine, others)
+    seen = search.seen
+    q = _row_values(seen, job.pending, (scenario.n_tasks, scenario.n_uavs))
+    if not seen:  # the time was up before the first simulation: the first start, unscored
+        return list(firsts[0]), q, 0
+    arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
+    return list(arg), q, len(seen)
 
-    def values(cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
-        """Score the unseen ``cands`` (moves from ``base`` if given) in one batch; ``seen`` keeps them in
-        the given order (the order one evaluation after the other would insert them)."""
-        new = list(dict.fromkeys(a for a in cands if a not in seen))
-        if not budget.unlimited:  # anytime: score what the budget allows, batch by batch
-            while new and not budget.spent:
-                k = budget.take(len(new))
-                score(new[:k], base)
-                new = new[k:]
+
+class _LocalSearch:
+    """The state of :func:`local_assignment_values`: ``seen`` (the evaluated assignments in evaluation
+    order, with their ``(-objective, makespan)``), ``scored`` (also those scored ahead) and the first best
+    evaluated assignment per ``(m, i)``. Each sweep's moves are scored in one batch (``budget``: as many as
+    it allows, :class:`SearchBudget`)."""
+
+    def __init__(self, job: _OracleJob, scorer: _Scorer, budget: SearchBudget | None = None):
+        self.job, self.scorer, self.n = job, scorer, job.scenario.n_uavs
+        self.budget = budget or SearchBudget()
+        self.seen: dict[tuple[int, ...], tuple[float, float]] = {}
+        self.scored: dict[tuple[int, ...], tuple[float, float]] = {}
+        self.best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}
+
+    def score(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Score the ``cands`` not scored yet in one batch (``base``: they are moves from it)."""
+        new = list(dict.fromkeys(a for a in cands if a not in self.scored))
+        if not new:
             return
-        score(new, base)
+        scorer, arr, idx = self.scorer, np.asarray(new, dtype=np.int64), None
+        big = len(self.job.pending) > 62  # beyond bit masks: rate rows of the moves one by one
+        if base is not None and big and scorer.evaluator == "batch" and scorer.est is None:
+            idx = scorer.move_indices(base, arr)
+        negobj, span = scorer.scores(arr, idx)
+        self.scored.update(zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True))
 
-    def score(new: list[tuple[int, ...]], base: tuple[int, ...] | None) -> None:
-        if new:
-            arr = np.asarray(new, dtype=np.int64)
-            idx = None
-            if (
-                base is not None
-                and scorer.evaluator == "batch"
-                and scorer.est is None
-                and len(job.pending) > 62
-            ):
-                idx = scorer.move_indices(base, arr)
-            negobj, span = scorer.scores(arr, idx)
-            for a, v in zip(new, zip(negobj.tolist(), span.tolist(), strict=True), strict=True):
-                seen[a] = v
-                for m in job.pending:
+    def values(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
+        """Evaluate ``cands``: ``seen`` takes the new ones in the given order (the order one evaluation
+        after the other would insert them), with their scores; under a budget, the first ones it allows,
+        batch by batch."""
+        budget = self.budget
+        if budget.unlimited:
+            self._values(cands, base)
+            return
+        new = list(dict.fromkeys(a for a in cands if a not in self.seen))
+        while new and not budget.spent:
+            k = budget.take(len(new))
+            self._values(new[:k], base)
+            new = new[k:]
+
+    def _values(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None) -> None:
+        self.score(cands, base)
+        seen, best_at, pending = self.seen, self.best_at, self.job.pending
+        for a in cands:
+            if a not in seen:
+                v = seen[a] = self.scored[a]
+                for m in pending:
                     b = best_at.get((m, a[m]))
                     if b is None or v < b[0]:
                         best_at[(m, a[m])] = (v, a)
+
+    def moves(self, cur: tuple[int, ...], free: Sequence[int], stay: bool = False) -> list[tuple[int, ...]]:
+        """The single-task moves of the ``free`` tasks from ``cur`` (``stay``: also ``cur`` itself)."""
+        n = self.n
+        return [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if stay or i != cur[m]]
+
+    def descend(self, cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
+        """Best-improvement sweeps of single-task moves of the ``free`` tasks from ``cur``."""
+        self.values([cur])
+        best = self.seen.get(cur)
+        if best is None:  # the budget is spent
+            return
+        for _ in range(sweeps):
+            moves = self.moves(cur, free)
+            self.values(moves, cur)
+            move = None
+            for a in moves:  # the first strictly better than the best so far: best improvement
+                v = self.seen.get(a)  # None: not evaluated (the budget ran out)
+                if v is not None and v < best:
+                    best, move = v, a
+            if move is None or self.budget.spent:
+                return
+            cur = move
+        self.values(self.moves(cur, free, stay=True), cur)  # the sweep limit stopped it: every move around
+
+    def best_with(self, m: int, i: int) -> tuple[int, ...]:
+        """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
+        return self.best_at[(m, i)][1]
+
+    def score_ahead(self) -> None:
+        """Score ahead, in one batch, the first sweep of every (m, i) refinement from its start as it is
+        now (most starts coincide); the refinements then run in order as before and ``seen`` (what they
+        evaluate, in order) is unchanged: scoring ahead only moves work into fewer batches."""
+        pending, ahead = self.job.pending, {}
+        for m in pending:
+            others = [k for k in pending if k != m]
+            for i in range(self.n):
+                ahead.update(dict.fromkeys(self.moves(self.best_with(m, i), others)))
+        if len(ahead) <= _AHEAD:
+            self.score(list(ahead))
+
+
+def _row_values(
+    seen: dict[tuple[int, ...], tuple[float, float]], pending: Sequence[int], shape: tuple[int, int]
+) -> np.ndarray:
+    """``Q[m, i]``: the best objective over the evaluated assignments (``seen``: assignment -> (-objective,
+    makespan)) with ``Y_m = i``, for the pending tasks m; NaN elsewhere."""
+    q = np.full(shape, np.nan)
+    for a, (negobj, _) in seen.items():
+        for m in pending:
+            if not q[m, a[m]] >= -negobj:  # NaN or lower
+                q[m, a[m]] = -negobj
+    return q
+
+
+def _local_starts(
+    job: _OracleJob,
+    scenario: Scenario,
+    timeline: Timeline | None,
+    rule: DecisionRule,
+    starts: Sequence[Sequence[int]],
+    heft_start: bool,
+) -> list[tuple[int, ...]]:
+    """The starts of :func:`local_assignment_values` as full assignments (started tasks keep their UAV):
+    ``starts``, then HEFT's under ``rule`` if ``heft_start``; a start of the wrong length or with a UAV index
+    out of range is a named error."""
+    from dualgraph.baselines.heft import HEFT
 
     if not starts and not heft_start:
         raise ValueError("starts: give at least one start when heft_start is False")
@@ -445,6 +537,7 @@ def local_assignment_values(
         if heft_start
         else []
     )
+    n = scenario.n_uavs
     firsts = []
     for st in (*starts, *heft):
         if len(st) != scenario.n_tasks:
@@ -457,47 +550,7 @@ def local_assignment_values(
         if not all(0 <= i < n for i in a):
             raise ValueError(f"starts: UAV indices must be in [0, {n}), got {list(st)}")
         firsts.append(tuple(a))
-
-    def descend(cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
-        values([cur])
-        best = seen.get(cur)
-        if best is None:  # the budget is spent
-            return
-        for _ in range(sweeps):
-            moves = [cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n) if i != cur[m]]
-            values(moves, cur)
-            move = None
-            for a in moves:  # the first strictly better than the best so far: best improvement
-                v = seen.get(a)  # None: not scored (the budget ran out)
-                if v is not None and v < best:
-                    best, move = v, a
-            if move is None or budget.spent:
-                return
-            cur = move
-        # the sweep limit stopped it: evaluate every single move around the last point
-        values([cur[:m] + (i,) + cur[m + 1 :] for m in free for i in range(n)], cur)
-
-    def best_with(m: int, i: int) -> tuple[int, ...]:
-        """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
-        return best_at[(m, i)][1]
-
-    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
-        descend(cur, max_sweeps, job.pending)
-    if refine and len(job.pending) > 1:
-        for m in job.pending:
-            others = [k for k in job.pending if k != m]
-            for i in range(n):
-                if (m, i) in best_at and not budget.spent:
-                    descend(best_with(m, i), refine, others)
-    q = np.full((scenario.n_tasks, n), np.nan)
-    for a, (negobj, _) in seen.items():
-        for m in job.pending:
-            if not q[m, a[m]] >= -negobj:  # NaN or lower
-                q[m, a[m]] = -negobj
-    if not seen:  # the time was up before the first simulation: the first start, unscored
-        return list(firsts[0]), q, 0
-    arg = min(seen.items(), key=lambda kv: kv[1])[0]  # dicts keep insertion order: min keeps the first
-    return list(arg), q, len(seen)
+    return firsts
 
 
 class LocalSearch(Method):

@@ -48,8 +48,11 @@ class BatchResult:
     finish: np.ndarray | None = None
 
     def order(self) -> np.ndarray:
-        """Candidate indices best first by the oracle's key: objective (high), makespan (low), index."""
-        return np.lexsort((np.arange(len(self.objective)), self.makespan, -self.objective))
+        """Candidate indices best first by :func:`~dualgraph.physics.objective.rank_order` (objective,
+        then makespan, then index)."""
+        from dualgraph.physics.objective import rank_order
+
+        return rank_order(self.objective, self.makespan)
 
 
 class _Consts:
@@ -123,10 +126,17 @@ class RuleRates:
     the tasks i senses (the allocation decomposes by transmitter; tested), so ``N 2^P`` transmitter
     allocations cover all ``N^P`` assignments. ``transmitter(i, tasks)`` gives the row ``[N]`` (e.g.
     :meth:`TransmitterRates.transmitter` on those tasks' split rows); :attr:`matrix` holds one row per key
-    seen, :meth:`index` its row id."""
+    seen, :meth:`index` its row id. ``batch(tx, masks)`` (optional) computes the rows of many keys at once,
+    each transmitter's tasks as a bit mask over the pending tasks (:meth:`TransmitterRates.many_masks`)."""
 
-    def __init__(self, transmitter: Callable[[int, tuple[int, ...]], np.ndarray], n_uavs: int, pending):
-        self.transmitter, self.n_uavs = transmitter, n_uavs
+    def __init__(
+        self,
+        transmitter: Callable[[int, tuple[int, ...]], np.ndarray],
+        n_uavs: int,
+        pending,
+        batch: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    ):
+        self.transmitter, self.n_uavs, self.batch = transmitter, n_uavs, batch
         self.pending = tuple(pending)
         self._index: dict[tuple[int, tuple[int, ...]], int] = {}
         self._masks: dict[tuple[int, int], int] = {}
@@ -137,21 +147,29 @@ class RuleRates:
     def of_table(cls, rates: TransmitterRates, table: RuleTable, pending) -> RuleRates:
         """Rows from :class:`TransmitterRates` on the rule table's split rows ``rows[m][i]``."""
         rows = table.rows
-        return cls(
-            lambda i, tasks: rates.transmitter(i, [(m, rows[m][i]) for m in tasks]), rates.n_uavs, pending
-        )
+
+        def one(i: int, tasks: tuple[int, ...]) -> np.ndarray:
+            return rates.transmitter(i, [(m, rows[m][i]) for m in tasks])
+
+        def batch(tx: np.ndarray, masks: np.ndarray) -> np.ndarray:
+            return rates.many_masks(tx, masks, pending, table.arrays)
+
+        return cls(one, rates.n_uavs, pending, batch)
 
     def index(self, i: int, tasks: tuple[int, ...]) -> int:
         """The row id of transmitter i's rates when it senses the pending ``tasks`` (increasing)."""
         key = (i, tasks)
         r = self._index.get(key)
         if r is None:
-            vec = self.transmitter(i, tasks)
-            if self._n == len(self._buf):
-                self._buf = np.concatenate([self._buf, np.zeros_like(self._buf)])
-            self._buf[self._n] = vec
-            r = self._index[key] = self._n
-            self._n += 1
+            r = self._store(key, self.transmitter(i, tasks))
+        return r
+
+    def _store(self, key: tuple[int, tuple[int, ...]], vec: np.ndarray) -> int:
+        while self._n >= len(self._buf):
+            self._buf = np.concatenate([self._buf, np.zeros_like(self._buf)])
+        self._buf[self._n] = vec
+        r = self._index[key] = self._n
+        self._n += 1
         return r
 
     def indices(self, assign: Sequence[int]) -> list[int]:
@@ -175,6 +193,17 @@ class RuleRates:
         sub = assigns[:, list(self.pending)]  # [K, P]
         bits = np.left_shift(1, np.arange(p, dtype=np.int64))
         masks = ((sub[:, :, None] == np.arange(n)[None, None, :]) * bits[None, :, None]).sum(axis=1)  # [K, N]
+        if self.batch is not None and p + n.bit_length() <= 62:  # one key per (i, mask): mask N + i
+            keys, inv = np.unique(masks * n + np.arange(n, dtype=np.int64)[None, :], return_inverse=True)
+            pairs = [(kk % n, kk // n) for kk in keys.tolist()]
+            need = [im for im in pairs if im not in self._masks]
+            if need:
+                tx_m = np.asarray(need, dtype=np.int64).reshape(-1, 2)
+                for (i, mk), vec in zip(need, self.batch(tx_m[:, 0], tx_m[:, 1]), strict=True):
+                    self._masks[(i, mk)] = self._store(("mask", i, mk), vec)  # type: ignore[arg-type]
+            ids = np.asarray([self._masks[im] for im in pairs], dtype=np.int64)
+            out[:] = ids[inv.reshape(-1)].reshape(k, n)
+            return out
         get, flat = self._masks.get, []
         for row in masks.tolist():
             for i, mk in enumerate(row):
@@ -183,11 +212,13 @@ class RuleRates:
         out[:] = np.asarray(flat, dtype=np.int64).reshape(k, n)
         return out
 
+    def _tasks(self, mask: int) -> tuple[int, ...]:
+        return tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
+
     def _by_mask(self, i: int, mask: int) -> int:
         r = self._masks.get((i, mask))
         if r is None:
-            tasks = tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
-            r = self._masks[(i, mask)] = self.index(i, tasks)
+            r = self._masks[(i, mask)] = self.index(i, self._tasks(mask))
         return r
 
     @property
@@ -303,9 +334,10 @@ class BatchEvaluator:
         w: tuple[float, float],
         rates: Sequence[Mapping[tuple[int, int], float]] | None = None,
         finish: bool = False,
+        allocator: str = "kkt",
     ) -> BatchResult:
         """General decisions, each with its own topology and split; ``rates`` per decision, or ``None``:
-        ``allocate`` on each decision's pending loads (the env's and :func:`simulate`'s rates)."""
+        ``allocate`` (``allocator``) on each decision's pending loads (the env's and :func:`hold`'s)."""
         from dualgraph.physics.allocation import allocate
         from dualgraph.physics.decision import pending_loads
 
@@ -316,7 +348,8 @@ class BatchEvaluator:
         for k, dec in enumerate(decisions):
             row_of[k] = [store.add(row) for row in dec.split]
             if rates is None:
-                mats.append(_rate_matrix(allocate(self.scenario, pending_loads(dec, self.pending)).rates, n))
+                alloc = allocate(self.scenario, pending_loads(dec, self.pending), method=allocator)
+                mats.append(_rate_matrix(alloc.rates, n))
             else:
                 mats.append(_rate_matrix(rates[k], n))
         assign = np.asarray([d.assign for d in decisions], dtype=np.int64).reshape(len(decisions), m)
@@ -330,3 +363,21 @@ def _rate_matrix(rates: Mapping[tuple[int, int], float], n: int) -> np.ndarray:
     for (i, j), r in rates.items():
         out[i, j] = r
     return out
+
+
+def hold_many(
+    scenario: Scenario,
+    timeline: Timeline | None,
+    decisions: Sequence[Decision],
+    *,
+    w: tuple[float, float],
+    rates: Sequence[Mapping[tuple[int, int], float]] | None = None,
+    allocator: str = "kkt",
+    flight_model: str = "constant",
+    finish: bool = False,
+) -> BatchResult:
+    """:func:`~dualgraph.physics.timeline.hold` for many decisions from one state, in one batch: the same
+    arguments (``rates`` per decision, ``flight_model`` of the new timeline when ``timeline`` is ``None``)
+    plus the objective's weights ``w = (omega_1, omega_2)``; the same numbers (tested)."""
+    ev = BatchEvaluator(scenario, timeline, flight_model if timeline is None else None)
+    return ev.decisions(decisions, w, rates=rates, finish=finish, allocator=allocator)
