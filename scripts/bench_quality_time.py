@@ -204,6 +204,13 @@ LABELS = {
 }  # fmt: skip
 
 
+COLORS = {
+    "local_search": "#2ca02c", "learned": "#d62728", "policy_search": "#f4a6a6", "heft_all": "#8c564b",
+    "learned_random_order": "#7f7f7f", "learned_single_move": "#ff7f0e", "policy_search_local": "#bcbd22",
+    "policy_k1": "#9467bd", "policy_k16_sim": "#1f77b4",
+}  # fmt: skip  # the two searches in green / red; the rest from the shared style
+
+
 def plot(summary_csv: Path, figures: Path) -> list[Path]:
     """Gap vs mean CPU time per decision, one panel per size group; budgets joined by lines."""
     import matplotlib
@@ -228,7 +235,7 @@ def plot(summary_csv: Path, figures: Path) -> list[Path]:
                 and (r["budget"] != "default" or method not in ("learned", "local_search"))
             )
             default = [r for r in sel if r["method"] == method and r["budget"] == "default"]
-            color = _color(LABELS[method])
+            color = COLORS.get(method) or _color(LABELS[method])
             xs, ys, es = zip(*pts) if pts else ((), (), ())
             ax.errorbar(
                 xs, ys, yerr=es, marker="o", ms=4, lw=1.2, capsize=2, color=color, label=LABELS[method]
