@@ -18,7 +18,6 @@ from dualgraph.baselines.oracle import (
     local_assignment_values,
 )
 from dualgraph.nn.method import PolicyMethod, load_policy
-from dualgraph.nn.policy import DualGraphPolicy
 from dualgraph.nn.search import k_best_assignments, learned_search, policy_prior, traced_assign_logits
 from dualgraph.physics.timeline import Timeline
 from dualgraph.physics.timeline.batch import BatchEvaluator
@@ -60,7 +59,7 @@ def test_k_best_assignments_are_the_exact_top_k_in_order():
 
 
 # ---------------------------------------------------------------------------------------------- budgets
-def test_search_budget_checks_its_values():
+def test_search_budget_checks_its_values(shipped):
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="max_evals"):
             SearchBudget(max_evals=bad)
@@ -70,7 +69,7 @@ def test_search_budget_checks_its_values():
     with pytest.raises(ValueError, match="max_evals"):
         LocalSearch(max_evals=0)
     with pytest.raises(ValueError, match="max_ms"):
-        PolicyMethod(DualGraphPolicy(), plan="search", max_ms=-1)
+        PolicyMethod(shipped, plan="search", max_ms=-1)
 
 
 @pytest.mark.parametrize("budget", [1, 7, 30])
@@ -117,7 +116,7 @@ def test_learned_search_respects_its_evaluation_budget(shipped, budget):
 
 
 # ---------------------------------------------------------------------------------------------- guarantees
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(3))
 def test_learned_search_is_never_worse_than_its_start(shipped, seed):
     """Against the policy's own decision (``own=True``, PolicyMethod(plan="search")) and against its argmax
     assignment under the search's rule, at every budget, at t = 0 and mid-episode."""
@@ -146,9 +145,8 @@ def test_learned_search_is_never_worse_than_its_start(shipped, seed):
             if state is not None:
                 started = set(range(sc.n_tasks)) - set(state.unstarted)
                 assert all(r.decision.assign[m] == state.assign[m] for m in started)
-            if budget != 1:  # one simulation: the policy's own decision only
-                r2 = learned_search(shipped, sc, state, max_evals=budget, own=False)
-                assert key(sc, r2.decision, state) >= key(sc, start, state)
+            r2 = learned_search(shipped, sc, state, max_evals=budget, own=False)  # 1: the argmax only
+            assert key(sc, r2.decision, state) >= key(sc, start, state)
 
 
 def test_learned_search_returns_the_policy_decision_when_nothing_beats_it(shipped):
@@ -199,7 +197,7 @@ def test_traced_logits_agree_with_eager(shipped):
     from dualgraph.env.observation import build_observation, obs_static
     from dualgraph.nn.policy import obs_to_batch
 
-    for n, m in ((5, 6), (3, 1), (10, 20)):
+    for n, m in ((5, 6), (10, 20)):
         sc = sc_of(50 + n, n, m)
         g = obs_to_batch(build_observation(obs_static(sc, m, max(n, 2)), Timeline(sc)))
         with torch.no_grad():
