@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -257,6 +258,54 @@ class Oracle(Method):
 STRONG_RULE = DecisionRule("all", "aware")  # the reference oracle's rule: every candidate link, aware split
 
 
+class SearchBudget:
+    """An anytime search's budget: at most ``max_evals`` candidate evaluations (simulations) and / or
+    ``max_ms`` milliseconds of wall time from construction (``None``: unlimited). Shared by
+    :func:`local_assignment_values` and the learned search (:mod:`dualgraph.nn.search`) so the two are
+    compared at equal budgets."""
+
+    CHUNK = 128  # candidates per batch while a time limit is set (the clock is read between batches)
+
+    def __init__(self, max_evals: int | None = None, max_ms: float | None = None):
+        if max_evals is not None and (
+            isinstance(max_evals, bool) or int(max_evals) != max_evals or max_evals < 1
+        ):
+            raise ValueError(f"max_evals: must be a positive int or None, got {max_evals!r}")
+        if max_ms is not None and not (math.isfinite(max_ms) and max_ms > 0):
+            raise ValueError(f"max_ms: must be a positive number of milliseconds or None, got {max_ms!r}")
+        self.max_evals = None if max_evals is None else int(max_evals)
+        self.max_ms = None if max_ms is None else float(max_ms)
+        self.t0 = time.perf_counter()
+        self.used = 0
+
+    @property
+    def unlimited(self) -> bool:
+        return self.max_evals is None and self.max_ms is None
+
+    def elapsed_ms(self) -> float:
+        return (time.perf_counter() - self.t0) * 1e3
+
+    def left(self) -> int | None:
+        """Evaluations still allowed (``None``: no count limit); 0 once the time is up."""
+        if self.max_ms is not None and self.elapsed_ms() >= self.max_ms:
+            return 0
+        return None if self.max_evals is None else max(self.max_evals - self.used, 0)
+
+    @property
+    def spent(self) -> bool:
+        return self.left() == 0
+
+    def take(self, k: int) -> int:
+        """How many of ``k`` candidates to score in the next batch (all while unlimited; up to
+        :attr:`CHUNK` at a time under a time limit); counts them as used."""
+        left = self.left()
+        k = k if left is None else min(k, left)
+        if self.max_ms is not None:
+            k = min(k, self.CHUNK)
+        self.used += k
+        return k
+
+
 def _job(
     scenario: Scenario,
     timeline: Timeline | None,
@@ -313,6 +362,8 @@ def local_assignment_values(
     refine: int = 1,
     heft_start: bool = True,
     evaluator: str = "batch",
+    max_evals: int | None = None,
+    max_ms: float | None = None,
 ) -> tuple[list[int], np.ndarray, int]:
     """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
     (change one pending task's UAV) from each start, under ``rule``.
@@ -328,24 +379,36 @@ def local_assignment_values(
     search over the other tasks with ``Y_m = i`` pinned, from the best evaluated assignment with
     ``Y_m = i``. About ``(starts x sweeps + refine x P (N - 1)) x P (N - 1)`` simulations instead of
     ``N^P``; each sweep's moves are scored in one batch (``evaluator``: as :class:`Oracle`'s, same values).
+
+    Anytime (:class:`SearchBudget`): ``max_evals`` caps the simulations (the count returned, starts
+    included) and ``max_ms`` the wall time from the call (HEFT's start included; under a time limit the
+    sweeps are scored in batches of :attr:`SearchBudget.CHUNK` and the clock is read between them). When
+    the budget runs out mid-sweep, the best move among those scored is taken if it improves and the search
+    stops (no final sweep, no scoring ahead; ``Q`` rows may keep NaN entries). Without a budget (default)
+    the search is the unbudgeted one above, number for number.
     """
     if max_sweeps < 1:
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
     if refine < 0:
         raise ValueError(f"refine: must be >= 0, got {refine}")
+    budget = SearchBudget(max_evals, max_ms)
     job = _job(scenario, timeline, rule, w_success, w_time)
-    search = _LocalSearch(job, _Scorer(job, evaluator))
+    search = _LocalSearch(job, _Scorer(job, evaluator), budget)
     firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
     for cur in dict.fromkeys(firsts):  # each distinct start once, in order
         search.descend(cur, max_sweeps, job.pending)
     if refine and len(job.pending) > 1:
-        search.score_ahead()
+        if budget.unlimited:
+            search.score_ahead()
         for m in job.pending:
             others = [k for k in job.pending if k != m]
             for i in range(scenario.n_uavs):
-                search.descend(search.best_with(m, i), refine, others)
+                if (m, i) in search.best_at and not budget.spent:  # always, without a budget
+                    search.descend(search.best_with(m, i), refine, others)
     seen = search.seen
     q = _row_values(seen, job.pending, (scenario.n_tasks, scenario.n_uavs))
+    if not seen:  # the time was up before the first simulation: the first start, unscored
+        return list(firsts[0]), q, 0
     arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
     return list(arg), q, len(seen)
 
@@ -353,10 +416,12 @@ def local_assignment_values(
 class _LocalSearch:
     """The state of :func:`local_assignment_values`: ``seen`` (the evaluated assignments in evaluation
     order, with their ``(-objective, makespan)``), ``scored`` (also those scored ahead) and the first best
-    evaluated assignment per ``(m, i)``. Each sweep's moves are scored in one batch."""
+    evaluated assignment per ``(m, i)``. Each sweep's moves are scored in one batch (``budget``: as many as
+    it allows, :class:`SearchBudget`)."""
 
-    def __init__(self, job: _OracleJob, scorer: _Scorer):
+    def __init__(self, job: _OracleJob, scorer: _Scorer, budget: SearchBudget | None = None):
         self.job, self.scorer, self.n = job, scorer, job.scenario.n_uavs
+        self.budget = budget or SearchBudget()
         self.seen: dict[tuple[int, ...], tuple[float, float]] = {}
         self.scored: dict[tuple[int, ...], tuple[float, float]] = {}
         self.best_at: dict[tuple[int, int], tuple[tuple[float, float], tuple[int, ...]]] = {}
@@ -375,7 +440,19 @@ class _LocalSearch:
 
     def values(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None = None) -> None:
         """Evaluate ``cands``: ``seen`` takes the new ones in the given order (the order one evaluation
-        after the other would insert them), with their scores."""
+        after the other would insert them), with their scores; under a budget, the first ones it allows,
+        batch by batch."""
+        budget = self.budget
+        if budget.unlimited:
+            self._values(cands, base)
+            return
+        new = list(dict.fromkeys(a for a in cands if a not in self.seen))
+        while new and not budget.spent:
+            k = budget.take(len(new))
+            self._values(new[:k], base)
+            new = new[k:]
+
+    def _values(self, cands: Sequence[tuple[int, ...]], base: tuple[int, ...] | None) -> None:
         self.score(cands, base)
         seen, best_at, pending = self.seen, self.best_at, self.job.pending
         for a in cands:
@@ -394,16 +471,18 @@ class _LocalSearch:
     def descend(self, cur: tuple[int, ...], sweeps: int, free: Sequence[int]) -> None:
         """Best-improvement sweeps of single-task moves of the ``free`` tasks from ``cur``."""
         self.values([cur])
-        best = self.seen[cur]
+        best = self.seen.get(cur)
+        if best is None:  # the budget is spent
+            return
         for _ in range(sweeps):
             moves = self.moves(cur, free)
             self.values(moves, cur)
             move = None
             for a in moves:  # the first strictly better than the best so far: best improvement
-                v = self.seen[a]
-                if v < best:
+                v = self.seen.get(a)  # None: not evaluated (the budget ran out)
+                if v is not None and v < best:
                     best, move = v, a
-            if move is None:
+            if move is None or self.budget.spent:
                 return
             cur = move
         self.values(self.moves(cur, free, stay=True), cur)  # the sweep limit stopped it: every move around
@@ -484,7 +563,9 @@ class LocalSearch(Method):
 
     Args:
         rule: the (A, X) rule; max_sweeps: the local search's limit; w_success, w_time: the objective;
-        evaluator: as :class:`Oracle`'s.
+        evaluator: as :class:`Oracle`'s; max_evals, max_ms: an anytime budget per decision
+        (:class:`SearchBudget`: simulations, wall milliseconds including HEFT's start; ``None``, the
+        default: until no move improves or ``max_sweeps``, the unbudgeted search).
     """
 
     name = "local_search"
@@ -496,16 +577,20 @@ class LocalSearch(Method):
         w_success: float = DEFAULT_WEIGHTS.success,
         w_time: float = DEFAULT_WEIGHTS.time,
         evaluator: str = "batch",
+        max_evals: int | None = None,
+        max_ms: float | None = None,
     ):
         if evaluator not in EVALUATORS:
             raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
+        SearchBudget(max_evals, max_ms)  # checks the values
         self.rule = rule or STRONG_RULE
         self.max_sweeps, self.w_success, self.w_time = max_sweeps, w_success, w_time
-        self.evaluator = evaluator
+        self.evaluator, self.max_evals, self.max_ms = evaluator, max_evals, max_ms
 
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
         best, _, _ = local_assignment_values(
             scenario, timeline, self.rule, self.w_success, self.w_time, max_sweeps=self.max_sweeps, refine=0,
-            evaluator=self.evaluator,
+            evaluator=self.evaluator, max_evals=self.max_evals, max_ms=self.max_ms,
         )  # fmt: skip
-        return self.rule.build(scenario, best)
+        topo, rows = scenario.memo(("rule_table", self.rule), self.rule.table)  # = rule.build, memoised
+        return _decision(topo, rows, best)
