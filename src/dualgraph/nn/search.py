@@ -163,7 +163,9 @@ def policy_prior(
     return logp, dec, g
 
 
-def learned_search(
+# complexity over the C90 limit: the search's budgeted scoring, combining and descent share one state (a
+# split into a class is open work)
+def learned_search(  # noqa: C901
     policy: DualGraphPolicy,
     scenario: Scenario,
     timeline: Timeline | None = None,
