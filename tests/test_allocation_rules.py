@@ -1,0 +1,117 @@
+"""Pinned rules of the ``kkt`` allocator (DESIGN.md §3): its fast paths converge, and the budget binds.
+
+Each test states one rule with numbers and fails if that rule is changed in
+``dualgraph.physics.allocation`` (the mutants of the mutation run, ``make mutation``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dualgraph.physics import allocation as al
+from dualgraph.physics.allocation import allocate
+from dualgraph.physics.allocation import arrays as ala
+from dualgraph.physics.allocation import kkt as alk
+from dualgraph.physics.channel import LN2, pmin_derivative
+from dualgraph.physics.decision import mean_split_decision
+from dualgraph.physics.generator import generate_scenario
+
+EPS = np.finfo(float).eps
+N0, R_MIN = 0.018, 0.1
+
+
+def _links(seed: int) -> tuple[np.ndarray, float]:
+    """2-6 out-links of one transmitter: gains 1e-3..1e4, a budget 0.01..40 MHz (``u`` up to ~100)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 7))
+    g = np.exp(rng.uniform(np.log(1e-3), np.log(1e4), n))
+    return g, float(np.exp(rng.uniform(np.log(0.01), np.log(40.0))))
+
+
+def _scalar(g: np.ndarray, budget: float, r_min: float = R_MIN) -> list[float] | None:
+    c = N0 / g
+    return alk.kkt_scalar(np.log(c).tolist(), np.sqrt(c).tolist(), budget, LN2 * r_min)
+
+
+def _joint(g: np.ndarray, budget: float) -> np.ndarray | None:
+    sg = alk.Segments(np.zeros(len(g), dtype=int), np.array([budget]), np.array([1.0]))
+    return alk.kkt_joint(g, sg, N0, R_MIN)
+
+
+def _nested(g: np.ndarray, budget: float, monkeypatch) -> np.ndarray:
+    monkeypatch.setattr(alk, "kkt_joint", lambda *a: None)  # the safeguarded nested search
+    sg = alk.Segments(np.zeros(len(g), dtype=int), np.array([budget]), np.array([1.0]))
+    b, messages = alk.kkt_bandwidth(g, sg, N0, R_MIN)
+    assert messages == []
+    return b
+
+
+# ---------------------------------------------------------------- the fast paths converge
+
+
+def test_kkt_scalar_hand_worked_closed_form():
+    """For ``R_min << b`` the optimum is ``b_j = B sqrt(c_j) / sum_k sqrt(c_k)`` (``c = N0 / g_bar``).
+    c = (1, 4), B = 30 MHz: roots (1, 2) -> b = (10, 20) MHz (R_min = 1e-6 Mbit/s: to ~1e-7 relative).
+    Two equal links split any budget in half: B = 7 -> (3.5, 3.5)."""
+    b = alk.kkt_scalar([0.0, math.log(4.0)], [1.0, 2.0], 30.0, LN2 * 1e-6)
+    assert b is not None and b == pytest.approx([10.0, 20.0], rel=1e-6)
+    b = alk.kkt_scalar([math.log(0.5)] * 2, [math.sqrt(0.5)] * 2, 7.0, LN2 * R_MIN)
+    assert b == pytest.approx([3.5, 3.5], rel=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_kkt_scalar_converges_to_the_stationary_point(seed):
+    """The plain-float Newton iteration (eq. eqPowerLowerBound under the budget) converges on every
+    transmitter of this range (it returns ``None`` only when 40 steps do not get there) to the point of equal
+    marginal power ``pmin'(b_j) = -mu`` on all links, with ``sum_j b_j = B``."""
+    g, budget = _links(seed)
+    b = _scalar(g, budget)
+    assert b is not None
+    slope = pmin_derivative(np.asarray(b), g, N0, R_MIN)
+    np.testing.assert_allclose(slope, slope[0], rtol=1e-9)
+    assert sum(b) == pytest.approx(budget, rel=1e-14)
+
+
+def test_allocate_stays_on_the_plain_float_path_for_ordinary_instances(monkeypatch):
+    """Up to ``_SMALL_LINKS`` directed links ``allocate(method="kkt")`` is solved in plain floats; the numpy
+    path is only a fallback for non-convergence or unusual input. On 30 generator scenarios (N = 3..8 UAVs,
+    every candidate link retained, the mean split) it must never be taken: a silent fallback gives the same
+    rates, only slower, so only this test sees it."""
+
+    def no_fallback(*args, **kwargs):
+        raise AssertionError("allocate fell back to the numpy path")
+
+    monkeypatch.setattr(al, "allocate_arrays", no_fallback)
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(3, 9))
+        sc = generate_scenario(rng, n, 6, 0.5)
+        dec = mean_split_decision(sc, rng.integers(0, n, 6), sc.candidate_pairs)
+        assert 2 * len(dec.topology) <= ala._SMALL_LINKS
+        a = allocate(sc, dec)
+        assert a.method == "kkt" and a.feasible_by_uav and all(r > 0 for r in a.rates.values())
+
+
+# ---------------------------------------------------------------- the bandwidth budget binds, to rounding
+
+
+@pytest.mark.parametrize("path", ["scalar", "joint", "nested"])
+def test_bandwidth_budget_is_met_to_rounding(path, monkeypatch):
+    """``pmin`` is decreasing, so the optimum spends the whole budget: ``sum_j b_j = B``. Every path ends by
+    rescaling its Newton iterate to the budget, so the exact sum of the returned floats (``math.fsum``) is B
+    up to the rounding of that rescale, ``(n + 2) eps / 2`` relative for n links (n = 2..6: at most 4 eps).
+    The Newton iterate alone meets the budget only to its stopping tolerance (up to ~15 eps here)."""
+    for seed in range(60):
+        g, budget = _links(seed)
+        if path == "scalar":
+            b = _scalar(g, budget)
+        elif path == "joint":
+            b = _joint(g, budget)
+        else:
+            b = _nested(g, budget, monkeypatch)
+        assert b is not None
+        bound = (len(g) + 2) * EPS / 2 * budget
+        assert abs(math.fsum(b) - budget) <= bound, (seed, (math.fsum(b) - budget) / (EPS * budget))

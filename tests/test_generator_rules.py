@@ -1,0 +1,107 @@
+"""Pinned rules of the objective, the scenario generator and the channel (DESIGN.md §2, §3, §6).
+
+Each test states one rule with hand-worked numbers and fails if that rule is changed in
+``dualgraph.physics`` (the mutants of the mutation run, ``make mutation``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dualgraph import UAV, Decision, Params, Scenario, Task, simulate
+from dualgraph.physics.channel import full_band_rates
+from dualgraph.physics.generator import candidate_pairs, n_dag_edges
+from dualgraph.physics.objective import objective
+
+# ---------------------------------------------------------------- objective
+
+
+def test_objective_counts_completed_tasks_not_their_weights():
+    """Eq. eqTerminalReward: ``omega_1 N_succ - omega_2 T_total``, ``N_succ`` the number of tasks done by
+    their deadline (weights do not enter). One UAV (f = 8 GHz) at the centre of task 0 (L = 8, weight 3,
+    deadline 10) and task 1 at (0, 0) too (L = 8, weight 0.5, deadline 3): task 0 sensed [0, 1], computed
+    [1, 2]; task 1 sensed [1, 2], computed [2, 3]. F = (2, 3), both on time: N_succ = 2 (weighted 3.5),
+    makespan 3 -> 1 * 2 - 0.05 * 3 = 1.85; with omega = (2, 0.1): 4 - 0.3 = 3.7."""
+    uav = UAV(pos=(0.0, 0.0), sense_rate=8.0, cpu_freq=8.0)
+    tasks = (
+        Task(center=(0.0, 0.0), radius=0.0, data=8.0, cycles_per_bit=1.0, weight=3.0, deadline=10.0),
+        Task(center=(0.0, 0.0), radius=0.0, data=8.0, cycles_per_bit=1.0, weight=0.5, deadline=3.0),
+    )
+    sc = Scenario(uavs=(uav,), tasks=tasks, deps=(), links=(), params=Params())
+    out = simulate(sc, Decision(assign=(0, 0), topology=(), split=(((0, 1.0),), ((0, 1.0),))), rates={})
+    assert out.finish == (2.0, 3.0) and out.n_success == 2 and out.weighted_success == 3.5
+    assert objective(out) == pytest.approx(1.85, rel=1e-15)
+    assert objective(out, w_success=2.0, w_time=0.1) == pytest.approx(3.7, rel=1e-15)
+
+
+# ---------------------------------------------------------------- generator: the task DAG
+
+
+@pytest.mark.parametrize(
+    ("n_tasks", "complexity", "edges"),
+    [
+        (10, 0.7, 32),  # 45 pairs: 0.7 * 45 = 31.5 (31.499999999999996 in floats) rounds up to 32
+        (6, 0.3, 5),  # 15 pairs: 4.5 (exact in floats) -> 5
+        (10, 0.3, 14),  # 45 pairs: 13.5 (exact) -> 14
+        (10, 0.69, 31),  # 31.05 -> 31: the guard moves only float halves
+    ],
+)
+def test_dag_edge_count_rounds_float_halves_up(n_tasks, complexity, edges):
+    """Eq. eqTaskComplexity inverted: ``round(C M (M - 1) / 2)``, halves up. ``C * P`` is often a half that
+    floats store just below it (0.7 * 45 = 31.499999999999996); those must round up too."""
+    assert n_dag_edges(n_tasks, complexity) == edges
+
+
+# ---------------------------------------------------------------- generator: candidate links
+
+
+def _pos(*xs: float) -> np.ndarray:
+    return np.array([[x, 0.0] for x in xs])
+
+
+def test_candidate_links_k_nearest_rule():
+    """Candidate links: every pair within ``comm_range``, plus each UAV's ``k_nearest`` nearest neighbours
+    (then repairs while disconnected). Four UAVs on a line at x = 0, 100, 300, 700 m, all gaps > 60 m:
+    - k = 2: 0 -> {1 (100), 2 (300)}, 1 -> {0, 2 (200)}, 2 -> {1, 0}, 3 -> {2 (400), 1 (600)}:
+      (0, 1), (0, 2), (1, 2), (1, 3), (2, 3);
+    - k = 1: 0 -> 1, 1 -> 0, 2 -> 1, 3 -> 2: (0, 1), (1, 2), (2, 3) (connected, no repair);
+    - k = 0: no link; the repairs add the shortest link between two components: (0, 1) (100 m), then
+      (1, 2) (200 m), then (2, 3) (400 m);
+    - k = 0, comm_range 250: (0, 1), (1, 2) within range; repair (2, 3)."""
+    pos = _pos(0, 100, 300, 700)
+    assert candidate_pairs(pos, 60.0, 2) == [(0, 1), (0, 2), (1, 2), (1, 3), (2, 3)]
+    assert candidate_pairs(pos, 60.0, 1) == [(0, 1), (1, 2), (2, 3)]
+    assert candidate_pairs(pos, 60.0, 0) == [(0, 1), (1, 2), (2, 3)]
+    assert candidate_pairs(pos, 250.0, 0) == [(0, 1), (1, 2), (2, 3)]
+    assert candidate_pairs(pos, 350.0, 0) == [(0, 1), (0, 2), (1, 2), (2, 3)]  # 0-2 is 300 m: in range
+    assert candidate_pairs(pos, 60.0, 5) == [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]  # k > N - 1
+
+
+def test_candidate_links_k_nearest_is_not_the_repair():
+    """The k-nearest links are added even where the graph is connected without them. UAVs at x = 0, 10,
+    20, 1000: within 60 m (0, 1), (0, 2), (1, 2); k = 1 adds 3 -> 2 (980 m). k = 2 also adds 3 -> 1 (990 m),
+    which no repair would (the graph is already connected); ties are broken by the lower index (UAV 1 is
+    10 m from both 0 and 2)."""
+    pos = _pos(0, 10, 20, 1000)
+    assert candidate_pairs(pos, 60.0, 1) == [(0, 1), (0, 2), (1, 2), (2, 3)]
+    assert candidate_pairs(pos, 60.0, 2) == [(0, 1), (0, 2), (1, 2), (1, 3), (2, 3)]
+    assert candidate_pairs(pos, 5.0, 1) == [(0, 1), (1, 2), (2, 3)]  # 1's nearest: 0 (tie with 2)
+
+
+def test_candidate_links_single_uav():
+    assert candidate_pairs(_pos(0), 60.0, 2) == []
+
+
+# ---------------------------------------------------------------- channel
+
+
+def test_full_band_rates_hand_worked():
+    """``R1_ij = B_i log2(1 + P_i g_bar_ij / (N0 B_i))`` (eq. eqScaCommRate at the whole band and power of
+    transmitter i); diagonal 0. N0 = 0.05; B = (20, 10) MHz, P = (1, 2) W:
+    - 0 -> 1, g = 3: SNR 1 * 3 / (0.05 * 20) = 3 -> 20 log2 4 = 40 Mbit/s;
+    - 1 -> 0, g = 1.75: SNR 2 * 1.75 / (0.05 * 10) = 7 -> 10 log2 8 = 30 Mbit/s;
+    - g = 0 (no link): 0. The matrix is not symmetric (each row is its transmitter's)."""
+    g = np.array([[5.0, 3.0, 0.0], [1.75, 5.0, 0.0], [0.0, 0.0, 5.0]])
+    r = full_band_rates(np.array([20.0, 10.0, 30.0]), np.array([1.0, 2.0, 1.0]), g, 0.05)
+    np.testing.assert_allclose(r, [[0.0, 40.0, 0.0], [30.0, 0.0, 0.0], [0.0, 0.0, 0.0]], rtol=1e-14, atol=0)

@@ -1,0 +1,160 @@
+"""Pinned rules of the timeline (DESIGN.md §4, §5), each on a hand-worked instance at its boundary.
+
+Every test here states one rule and the numbers it implies; each one fails if that rule is changed in
+``dualgraph.physics.timeline`` (the mutants of the mutation run, ``make mutation``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from dualgraph import UAV, Decision, Link, Params, Scenario, Task, Timeline, simulate
+from dualgraph.physics.timeline import flight_time
+
+
+def _uav(x, y, f=8.0, v=10.0, a=4.0):
+    return UAV(pos=(x, y), sense_rate=8.0, p_max=1.0, b_max=20.0, cpu_freq=f, kappa=1.0, v_max=v, a_max=a)
+
+
+def _task(x, y, deadline=40.0, weight=1.0, data=8.0, radius=0.0):
+    return Task(center=(x, y), radius=radius, data=data, cycles_per_bit=1.0, weight=weight, deadline=deadline)
+
+
+def _scenario(uavs, tasks, deps=(), links=()):
+    return Scenario(
+        uavs=tuple(uavs), tasks=tuple(tasks), deps=tuple(deps), links=tuple(links), params=Params()
+    )
+
+
+# ---------------------------------------------------------------- flight
+
+
+@pytest.mark.parametrize(
+    ("dist", "expected"),
+    [
+        (0.0, 0.0),
+        (10.0, 2.0 * math.sqrt(2.5)),  # below v^2 / 2a = 12.5: a triangle
+        (20.0, 2.0 * math.sqrt(5.0)),  # in [v^2 / 2a, v^2 / a) = [12.5, 25): still a triangle (peak 8.94 m/s)
+        (25.0, 5.0),  # at v^2 / a the two forms meet: 2 sqrt(25 / 4) = 25 / 10 + 10 / 4 = 5
+        (40.0, 6.5),  # above: cruise at v_max, 40 / 10 + 10 / 4
+    ],
+)
+def test_trapezoid_flight_time_switches_at_v_squared_over_a(dist, expected):
+    """Rest-to-rest flight with acceleration a = 4 m/s^2 and top speed v = 10 m/s: the UAV reaches v_max only
+    if ``dist >= v^2 / a = 25 m`` (accelerating to v and braking from it takes v^2 / 2a each); then
+    ``T = dist / v + v / a``, else the triangle ``T = 2 sqrt(dist / a)``. 20 m: 2 sqrt(5) = 4.472 s (a
+    threshold of v^2 / 2a would give 20/10 + 10/4 = 4.5 s)."""
+    assert flight_time(dist, 10.0, 4.0, "trapezoid") == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    assert flight_time(dist, 10.0, 4.0, "constant") == pytest.approx(dist / 10.0, rel=1e-12, abs=1e-15)
+
+
+def test_trapezoid_flight_model_in_the_engine():
+    """UAV0 at (0, 0), v = 10, a = 4; task at (20, 0), radius 0, L = 8 Mbit, rho = 8 -> sense 1 s; c = 1,
+    f = 8 -> compute 1 s. Trapezoid: fly 2 sqrt(5) = 4.4721 s, C^sen = 5.4721, F = 6.4721. Constant: fly 2 s,
+    F = 4."""
+    sc = _scenario([_uav(0, 0)], [_task(20, 0)])
+    dec = Decision(assign=(0,), topology=(), split=(((0, 1.0),),))
+    trap = simulate(sc, dec, rates={}, flight_model="trapezoid")
+    assert trap.fly_time[0] == pytest.approx(2.0 * math.sqrt(5.0), rel=1e-12)
+    assert trap.sensing_done[0] == pytest.approx(1.0 + 2.0 * math.sqrt(5.0), rel=1e-12)
+    assert trap.finish[0] == pytest.approx(2.0 + 2.0 * math.sqrt(5.0), rel=1e-12)
+    const = simulate(sc, dec, rates={})
+    assert const.finish[0] == pytest.approx(4.0, rel=1e-12)
+
+
+# ---------------------------------------------------------------- blocks
+
+
+@pytest.mark.parametrize(
+    ("split", "rates"),
+    [
+        (((0, 1.0), (1, 0.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # an explicit zero to a neighbour
+        (((0, 1.0), (2, 0.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # ... and to a UAV without a link (no rate)
+    ],
+)
+def test_zero_split_entries_make_no_block(split, rates):
+    """Only entries ``x_jim > 0`` become compute blocks. UAV0 senses task 0 where it stands (fly 0, sense
+    8 / 8 = 1 s) and keeps everything: one block (j = 0, D = 8, arrival 1, start 1, finish 1 + 8 / 8 = 2).
+    A zero entry adds no block, no transmission (no rate needed for UAV2, which has no link) and no time."""
+    sc = _scenario([_uav(0, 0), _uav(50, 0), _uav(100, 0)], [_task(0, 0)], links=[Link(0, 1, 1.0, 1.0)])
+    dec = Decision(assign=(0,), topology=((0, 1),), split=(split,))
+    out = simulate(sc, dec, rates=rates)
+    assert out.blocks[0] == ((0, 8.0, 1.0, 1.0, 2.0),)
+    assert out.finish == (2.0,) and out.makespan == 2.0
+
+
+# ---------------------------------------------------------------- deadlines
+
+
+@pytest.mark.parametrize(("deadline", "on_time"), [(2.0, True), (math.nextafter(2.0, 0.0), False)])
+def test_task_finishing_exactly_at_its_deadline_is_on_time(deadline, on_time):
+    """Eq. eqCompletionIndicatorSystemEn: ``chi_m = 1`` iff ``F_m <= deadline``. F = 0 + 8 / 8 (sense) +
+    8 * 1 / 8 (compute) = 2.0 exactly: on time with deadline 2.0, late with the float just below it."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0, deadline=deadline)])
+    out = simulate(sc, Decision(assign=(0,), topology=(), split=(((0, 1.0),),)), rates={})
+    assert out.finish == (2.0,)
+    assert out.on_time == (on_time,) and out.n_success == int(on_time)
+    assert out.weighted_success == (1.0 if on_time else 0)
+
+
+# ---------------------------------------------------------------- decision epochs (DESIGN.md §5)
+
+
+def test_sensing_start_exactly_at_a_completion_is_still_decided_there():
+    """A decision epoch is a completion time ``t`` at which some task has not started sensing; a task whose
+    sensing would start exactly at ``t`` is still pending, so the policy can re-decide it.
+
+    Task 0 by UAV0 (at its centre): sense 1 s, compute 8 / 8 = 1 s, F0 = 2. Task 1 (after task 0) at (0, 0)
+    too: ready 2, UAV0 free since 1 -> it would start at S1 = 2 = F0. So the run stops at the epoch t = 2
+    with task 1 unstarted; re-assigning it to UAV1 (at (30, 0)) then holds: fly 30 / 10 = 3, S1 = 2,
+    C1 = 2 + 3 + 1 = 6, F1 = 7, task 1 decided at epoch 1."""
+    sc = _scenario([_uav(0, 0), _uav(30, 0)], [_task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    tl.apply((0, 0), (((0, 1.0),), ((0, 1.0),)), [[0.0, 0.0], [0.0, 0.0]])
+    assert tl.run(stop_at_epoch=True) is False
+    assert tl.now == 2.0 and tl.epoch == 1 and tl.unstarted == [1]
+    tl.apply((0, 1), (((0, 1.0),), ((1, 1.0),)), [[0.0, 0.0], [0.0, 0.0]])
+    assert tl.run(stop_at_epoch=True) is True
+    out = tl.outcome()
+    assert out.sensing_uav == (0, 1) and out.epoch == (0, 1)
+    assert out.start == (0.0, 2.0) and out.sensing_done == (1.0, 6.0) and out.finish == (2.0, 7.0)
+
+
+def test_simultaneous_completions_make_one_epoch():
+    """Tasks finishing at the same instant give one decision epoch, not one per task.
+
+    UAV0 and UAV1 each sense a task where they stand (1 s) and compute it (1 s): F0 = F1 = 2. Task 2 needs
+    both and is pending at t = 2. One epoch at t = 2 (epoch counter 1), then the run ends: task 2 by UAV0
+    starts at 2, senses until 3, computes until 4."""
+    sc = _scenario([_uav(0, 0), _uav(30, 0)], [_task(0, 0), _task(30, 0), _task(0, 0)], deps=[(0, 2), (1, 2)])
+    tl = Timeline(sc)
+    decision = ((0, 1, 0), (((0, 1.0),), ((1, 1.0),), ((0, 1.0),)), [[0.0, 0.0], [0.0, 0.0]])
+    tl.apply(*decision)
+    stops = []
+    while not tl.run(stop_at_epoch=True):
+        stops.append((tl.now, tl.epoch))
+        tl.apply(*decision)
+    assert stops == [(2.0, 1)]
+    out = tl.outcome()
+    assert out.epoch == (0, 0, 1) and out.start[2] == 2.0 and out.finish == (2.0, 2.0, 4.0)
+
+
+# ---------------------------------------------------------------- the compute stage fed from outside
+
+
+def test_compute_until_includes_blocks_arriving_exactly_at_t():
+    """:meth:`Timeline.compute_until` computes every block that arrives *by* ``t`` (``arrival <= t``).
+
+    Task 0 sensed outside the engine, done at 1.0, one block to UAV0 arriving at 1.0 with 0.5 s of compute
+    (and a block of task 1 arriving at 1.25). ``compute_until(1.0)`` computes the first: F0 = 1.5 is known;
+    task 1's block waits for ``compute_until(1.25)`` and then queues behind it (FCFS): F1 = 1.5 + 0.5 = 2."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0)])
+    tl = Timeline(sc)
+    tl.sensed(0, 1.0, [(1.0, 0, 8.0, 0.5)])
+    tl.sensed(1, 1.0, [(1.25, 0, 8.0, 0.5)])
+    tl.compute_until(1.0)
+    assert tl.finish == [1.5, None] and tl.is_done_by(0, 1.5) and not tl.is_done_by(0, 1.4)
+    tl.compute_until(1.25)
+    assert tl.finish == [1.5, 2.0]  # FCFS: UAV0 busy until 1.5, then 0.5 s
