@@ -6,7 +6,7 @@ TORCH_SPEC ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv train test lint bench figures notebooks clean
+.PHONY: venv train test lint bench mutation figures notebooks clean
 
 venv: $(STAMP)
 
@@ -36,6 +36,16 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) scripts/bench_core.py
+
+# Mutation testing of the physical model (src/dualgraph/physics/, all of it; config: pyproject [tool.mutmut]).
+# Slow (hours on 2 cores), so not part of `make test`; results are cached in mutants/ and a rerun only tries
+# the mutants not yet run. MUTANTS picks mutants by mutmut name glob, e.g.
+# `make mutation MUTANTS='dualgraph.physics.timeline.*'` (a named mutant is always re-run). Then the score
+# per module: scripts/mutation_score.py --survivors.
+MUTATION_JOBS ?= $(shell nproc)
+mutation: $(STAMP)
+	$(VENV)/bin/mutmut run --max-children $(MUTATION_JOBS) $(MUTANTS)
+	$(PY) scripts/mutation_score.py
 
 # Redraw figures/*.png|pdf from results/ (merges finished jobs first; never trains or evaluates; ~30 s).
 figures: $(STAMP)

@@ -12,7 +12,13 @@ import pytest
 from dualgraph import UAV, Decision, Params, Scenario, Task, simulate
 from dualgraph.physics.channel import full_band_rates
 from dualgraph.physics.generator import candidate_pairs, n_dag_edges
-from dualgraph.physics.objective import objective
+from dualgraph.physics.objective import (
+    DEFAULT_WEIGHTS,
+    LAMBDA2_TOL,
+    algebraic_connectivity,
+    is_connected,
+    objective,
+)
 
 # ---------------------------------------------------------------- objective
 
@@ -33,6 +39,30 @@ def test_objective_counts_completed_tasks_not_their_weights():
     assert out.finish == (2.0, 3.0) and out.n_success == 2 and out.weighted_success == 3.5
     assert objective(out) == pytest.approx(1.85, rel=1e-15)
     assert objective(out, w_success=2.0, w_time=0.1) == pytest.approx(3.7, rel=1e-15)
+
+
+def test_reward_weights_defaults():
+    """omega_1 = 1 per completed task, omega_2 = 0.05 per second of makespan, omega_3 = 2 per decision with
+    a disconnected retained graph (DESIGN.md §6)."""
+    assert DEFAULT_WEIGHTS.as_tuple() == (1.0, 0.05, 2.0)
+
+
+@pytest.mark.parametrize(
+    ("n", "edges", "lam2"),
+    [
+        (3, [(0, 1), (1, 2)], 1.0),  # path P3: Laplacian eigenvalues 0, 1, 3
+        (3, [(0, 1), (1, 2), (0, 2)], 3.0),  # complete K3: 0, 3, 3
+        (4, [(0, 1), (1, 2), (2, 3), (3, 0)], 2.0),  # cycle C4: 0, 2, 2, 4
+        (4, [(0, 1), (2, 3)], 0.0),  # two components: 0 twice
+        (3, [(0, 1)], 0.0),  # an isolated UAV
+        (1, [], 0.0),  # one UAV: 0.0 by definition (and connected)
+    ],
+)
+def test_algebraic_connectivity_hand_worked(n, edges, lam2):
+    """Eq. eqConnectivityPenalty: ``lambda_2`` of the Laplacian of the retained graph; connected iff
+    ``lambda_2 > LAMBDA2_TOL`` (always for a single UAV)."""
+    assert algebraic_connectivity(n, edges) == pytest.approx(lam2, abs=1e-12)
+    assert is_connected(n, edges) is (lam2 > LAMBDA2_TOL or n < 2)
 
 
 # ---------------------------------------------------------------- generator: the task DAG

@@ -158,3 +158,41 @@ def test_compute_until_includes_blocks_arriving_exactly_at_t():
     assert tl.finish == [1.5, None] and tl.is_done_by(0, 1.5) and not tl.is_done_by(0, 1.4)
     tl.compute_until(1.25)
     assert tl.finish == [1.5, 2.0]  # FCFS: UAV0 busy until 1.5, then 0.5 s
+
+
+# ---------------------------------------------------------------- what-if runs: holding tasks back
+
+
+def test_excluded_task_never_starts_and_include_releases_it():
+    """:meth:`Timeline.exclude` holds unstarted tasks back (they never start, so neither do their
+    successors); :meth:`Timeline.include` undoes it, ready when their predecessors finished.
+
+    UAV0 at the centre of three tasks (each: sense 1 s, compute 1 s); task 1 after task 0, task 2
+    independent. Holding back {0}: task 2 runs [0, 1] + [1, 2]; tasks 0 and 1 never start. Then include
+    {0}: S0 = max(now = 2, ready 0) = 2, F0 = 4; task 1 ready at 4: S1 = 4, F1 = 6."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    tl.apply((0, 0, 0), (((0, 1.0),),) * 3, [[0.0]])
+    tl.exclude(set())  # nothing held back: no change
+    tl.exclude({0})
+    assert tl.run() is True
+    assert tl.start == [None, None, 0.0] and tl.finish == [None, None, 2.0] and tl.unstarted == [1]
+    tl.include(set())
+    tl.include({0})
+    assert tl.unstarted == [0, 1] and tl.ready == [0.0, None, 0.0]
+    assert tl.run() is True
+    assert tl.start == [2.0, 4.0, 0.0] and tl.finish == [4.0, 6.0, 2.0]
+
+
+def test_include_of_a_successor_after_its_predecessor_finished():
+    """A held-back successor whose predecessors all finished meanwhile is ready at their last finish.
+    Task 1 after task 0 (UAV0, each sense 1 s + compute 1 s): holding back {1}, task 0 ends at F0 = 2 and
+    the run ends; include {1}: ready[1] = 2, S1 = 2, F1 = 4."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    tl.apply((0, 0), (((0, 1.0),),) * 2, [[0.0]])
+    tl.exclude({1})
+    assert tl.run() is True and tl.finish == [2.0, None] and tl.ready == [0.0, None]
+    tl.include({1})
+    assert tl.ready == [0.0, 2.0] and tl.unstarted == [1]
+    assert tl.run() is True and tl.start == [0.0, 2.0] and tl.finish == [2.0, 4.0]

@@ -1,0 +1,97 @@
+"""Mutation score of the physical model per module, from the results of ``mutmut run`` (``make mutation``).
+
+Reads mutmut's per-file result files under ``mutants/`` and prints, per module of ``src/dualgraph/physics``,
+the mutants killed (a selected test failed, or the mutant timed out), survived, not covered by any selected
+test, not run yet, and the score ``killed / (killed + survived + no tests)`` over the mutants that were run.
+Mutants argued equivalent (listed in ``scripts/mutation_equivalent.txt``, one mutmut name per line with the
+argument after a ``#``) are left out of the score and counted apart.
+
+Usage: ``python scripts/mutation_score.py [--survivors] [--module PREFIX ...]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MUTANTS = ROOT / "mutants" / "src"
+EQUIVALENT = Path(__file__).with_name("mutation_equivalent.txt")
+# mutmut's exit codes (mutmut.stats.status_by_exit_code)
+STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 34: "skipped", None: "not run"}
+STATUS |= {c: "timeout" for c in (36, 24, -24, 152, 255)} | {-11: "segfault", -9: "segfault"}
+
+
+def equivalent_names() -> set[str]:
+    """Mutant names argued equivalent (``scripts/mutation_equivalent.txt``)."""
+    if not EQUIVALENT.exists():
+        return set()
+    lines = (line.split("#", 1)[0].strip() for line in EQUIVALENT.read_text().splitlines())
+    return {line for line in lines if line}
+
+
+def results() -> dict[str, dict[str, int | None]]:
+    """``{module: {mutant name: exit code}}`` for every mutated file of the physical model."""
+    out = {}
+    for meta in sorted(MUTANTS.glob("dualgraph/physics/**/*.py.meta")):
+        module = ".".join(meta.relative_to(MUTANTS).with_suffix("").with_suffix("").parts)
+        codes = _read(meta)["exit_code_by_key"]
+        if codes:
+            out[module] = codes
+    return out
+
+
+def _read(meta: Path) -> dict:
+    """A result file, re-read while a running ``mutmut run`` is rewriting it."""
+    for _ in range(50):
+        try:
+            return json.loads(meta.read_text())
+        except json.JSONDecodeError:
+            time.sleep(0.1)
+    return json.loads(meta.read_text())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--survivors", action="store_true", help="list the surviving mutants")
+    ap.add_argument("--module", nargs="*", default=(), help="only modules starting with these prefixes")
+    args = ap.parse_args()
+    if not MUTANTS.exists():
+        raise SystemExit("no mutmut results: run `make mutation` (or `mutmut run`) first")
+    equivalent = equivalent_names()
+    total: Counter[str] = Counter()
+    survivors = []
+    print(f"{'module':44s} {'killed':>7s} {'surv.':>6s} {'no test':>7s} {'equiv.':>6s} {'not run':>7s} {'score':>7s}")
+    for module, codes in results().items():
+        if args.module and not module.startswith(tuple(args.module)):
+            continue
+        c: Counter[str] = Counter()
+        for name, code in codes.items():
+            status = STATUS.get(code, "suspicious")
+            if name in equivalent and status == "survived":
+                status = "equivalent"
+            c["killed" if status in ("killed", "timeout", "segfault") else status] += 1
+            if status == "survived":
+                survivors.append(name)
+        total += c
+        print(_row(module, c))
+    print(_row("total", total))
+    if args.survivors:
+        print("\nsurvivors:")
+        print("\n".join(sorted(survivors)))
+
+
+def _row(name: str, c: Counter[str]) -> str:
+    run = c["killed"] + c["survived"] + c["no tests"]
+    score = f"{100.0 * c['killed'] / run:6.1f}%" if run else "     -"
+    return (
+        f"{name:44s} {c['killed']:7d} {c['survived']:6d} {c['no tests']:7d} {c['equivalent']:6d} "
+        f"{c['not run'] + c['skipped']:7d} {score:>7s}"
+    )
+
+
+if __name__ == "__main__":
+    main()
