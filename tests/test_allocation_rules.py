@@ -115,3 +115,41 @@ def test_bandwidth_budget_is_met_to_rounding(path, monkeypatch):
         assert b is not None
         bound = (len(g) + 2) * EPS / 2 * budget
         assert abs(math.fsum(b) - budget) <= bound, (seed, (math.fsum(b) - budget) / (EPS * budget))
+
+
+# ---------------------------------------------------------------- records
+
+
+def test_allocation_json_form():
+    """``Allocation.to_dict``: rates as the §9 list sorted by ``(i, j)``, per-UAV maps with string keys in
+    UAV order, ``feasible`` = every transmitter feasible."""
+    a = al.Allocation(
+        rates={(1, 0): 2.0, (0, 1): 3.0},
+        bandwidth={(1, 0): 10.0, (0, 1): 20.0},
+        power={(1, 0): 0.5, (0, 1): 0.25},
+        min_power={1: 0.5, 0: 0.25},
+        feasible_by_uav={1: False, 0: True},
+        method="kkt",
+        messages=("UAV 1: infeasible",),
+        iterations=3,
+    )
+    assert a.to_dict() == {
+        "rates": [{"i": 0, "j": 1, "rate": 3.0}, {"i": 1, "j": 0, "rate": 2.0}],
+        "min_power": {"0": 0.25, "1": 0.5},
+        "feasible": False,
+        "feasible_by_uav": {"0": True, "1": False},
+        "method": "kkt",
+        "messages": ["UAV 1: infeasible"],
+        "iterations": 3,
+    }
+    assert list(a.to_dict()["min_power"]) == ["0", "1"] and list(a.to_dict()["feasible_by_uav"]) == ["0", "1"]
+
+
+def test_split_matrix_adds_repeated_entries():
+    """``Decision.split_matrix``: ``X[m, j]`` is the sum of task m's entries for UAV j (as the allocator's
+    ``np.add.at`` path sums them): ((0, 0.25), (1, 0.5), (0, 0.25)) -> X[0] = (0.5, 0.5, 0)."""
+    from dualgraph.physics.decision import Decision
+
+    dec = Decision(assign=(0, 2), topology=((0, 1),), split=(((0, 0.25), (1, 0.5), (0, 0.25)), ((2, 1.0),)))
+    assert dec.split_matrix(3).tolist() == [[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]
+    assert al._split_matrix(dec, 3).tolist() == [[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]

@@ -11,7 +11,9 @@ import math
 import pytest
 
 from dualgraph import UAV, Decision, Link, Params, Scenario, Task, Timeline, simulate
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.timeline import flight_time
+from dualgraph.physics.timeline.simulate import parse_rates
 
 
 def _uav(x, y, f=8.0, v=10.0, a=4.0):
@@ -196,3 +198,130 @@ def test_include_of_a_successor_after_its_predecessor_finished():
     tl.include({1})
     assert tl.ready == [0.0, 2.0] and tl.unstarted == [1]
     assert tl.run() is True and tl.start == [0.0, 2.0] and tl.finish == [2.0, 4.0]
+
+
+# ---------------------------------------------------------------- the Outcome and its JSON form
+
+
+def test_outcome_statistics_and_json_form():
+    """The §9 Outcome JSON form and the per-UAV statistics on a hand-worked run (f = 8 GHz, c = 1).
+
+    Task 0 (weight 2) by UAV0 at its centre: sense [0, 1]; half (4 Mbit) local [1, 1.5], half to UAV1 at
+    R = 4 Mbit/s: arrives 2, computed [2, 2.5]: F0 = 2.5. Task 1 (L = 16, deadline 4) by UAV1 at its
+    centre: sense [0, 2]; its block arrives at 2 too, after task 0's (ties: lower task index), so it waits:
+    [2.5, 4.5], F1 = 4.5, late. Makespan 4.5, N_succ 1, weighted 2, mean F 3.5; sensing busy (1, 2),
+    compute busy (0.5, 0.5 + 2), max queue (1, 2: two blocks at UAV1 at t = 2), split ratio 4 / 24."""
+    sc = _scenario(
+        [_uav(0, 0), _uav(100, 0)],
+        [_task(0, 0, weight=2.0), _task(100, 0, deadline=4.0, data=16.0)],
+        links=[Link(0, 1, 1.0, 1.0)],
+    )
+    dec = Decision(assign=(0, 1), topology=((0, 1),), split=(((0, 0.5), (1, 0.5)), ((1, 1.0),)))
+    out = simulate(sc, dec, rates={(0, 1): 4.0, (1, 0): 4.0})
+    assert out.sensing_busy == (1.0, 2.0) and out.compute_busy == (0.5, 2.5) and out.max_queue == (1, 2)
+    assert out.split_ratio == pytest.approx(1 / 6, rel=1e-15)
+    block = ("j", "data", "arrival", "start", "finish")
+    assert out.to_dict() == {
+        "makespan": 4.5,
+        "n_success": 1,
+        "weighted_success": 2.0,
+        "mean_completion": 3.5,
+        "tasks": [
+            {
+                "uav": 0,
+                "start": 0.0,
+                "sensing_done": 1.0,
+                "finish": 2.5,
+                "on_time": True,
+                "epoch": 0,
+                "blocks": [
+                    dict(zip(block, (0, 4.0, 1.0, 1.0, 1.5))),
+                    dict(zip(block, (1, 4.0, 2.0, 2.0, 2.5))),
+                ],
+            },
+            {
+                "uav": 1,
+                "start": 0.0,
+                "sensing_done": 2.0,
+                "finish": 4.5,
+                "on_time": False,
+                "epoch": 0,
+                "blocks": [dict(zip(block, (1, 16.0, 2.0, 2.5, 4.5)))],
+            },
+        ],
+        "uavs": [
+            {"sensing_busy": 1.0, "compute_busy": 0.5, "max_queue": 1},
+            {"sensing_busy": 2.0, "compute_busy": 2.5, "max_queue": 2},
+        ],
+    }
+
+
+# ---------------------------------------------------------------- the §9 rates list
+
+
+def _rate(i, j, r):
+    return {"i": i, "j": j, "rate": r}
+
+
+def test_parse_rates_accepts_positive_rates():
+    """``[{"i", "j", "rate"}]`` -> ``{(i, j): rate}``; any rate > 0 (also below 1 Mbit/s), UAV indices in
+    ``[0, N)``."""
+    assert parse_rates([_rate(0, 1, 0.5), _rate(1, 0, 2)], 2) == {(0, 1): 0.5, (1, 0): 2}
+    assert parse_rates((), 2) == {}
+
+
+@pytest.mark.parametrize(
+    ("raw", "message"),
+    [
+        ([_rate(0, 1, 0)], "rates[0].rate: must be > 0, got 0"),
+        ([_rate(0, 1, 1.0), _rate(1, 0, -1.0)], "rates[1].rate: must be > 0, got -1.0"),
+        ([_rate(0, 1, "fast")], "rates[0].rate: must be a number, got 'fast'"),
+        ([_rate(2, 1, 1.0)], "rates[0].i: must be < 2, got 2"),
+        ([_rate(-1, 1, 1.0)], "rates[0].i: must be >= 0, got -1"),
+        ([_rate(0, 2, 1.0)], "rates[0].j: must be < 2, got 2"),
+        ([_rate(0, -1, 1.0)], "rates[0].j: must be >= 0, got -1"),
+        ([_rate(0, 1, 1.0), _rate(0, 1, 2.0)], "rates[1]: duplicate rate for link (0, 1)"),
+        ([{"i": 0, "j": 1}], "rates[0].rate: is required"),
+        ([{**_rate(0, 1, 1.0), "snr": 3}], "rates[0].snr: unknown key (allowed: i, j, rate)"),
+        ({"i": 0}, "rates: must be a list, got dict"),
+    ],
+)
+def test_parse_rates_names_the_bad_entry(raw, message):
+    """Bad input is a :class:`ValidationError` naming the entry and the reason (``"<field>: <reason>"``):
+    rates must be > 0, indices integers in ``[0, N)``, one rate per directed link, exactly the keys
+    ``i, j, rate``."""
+    with pytest.raises(ValidationError) as err:
+        parse_rates(raw, 2)
+    assert str(err.value).startswith(message)
+    assert err.value.field == message.split(": ")[0]
+
+
+def test_parse_rates_field_name():
+    """The field path starts with ``field_name`` (a rates list inside a larger file)."""
+    with pytest.raises(ValidationError, match=r"^case\.rates\[0\]\.rate: must be > 0"):
+        parse_rates([_rate(0, 1, 0.0)], 2, field_name="case.rates")
+
+
+def test_include_before_the_predecessor_finished_waits_for_it():
+    """Holding back task 1 (after task 0) and including it again before task 0 ran changes nothing: it
+    becomes ready only when task 0 finishes (F0 = 2, then S1 = 2, F1 = 4)."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    tl.apply((0, 0), (((0, 1.0),),) * 2, [[0.0]])
+    tl.exclude({1})
+    tl.include({1})
+    assert tl.ready == [0.0, None]
+    assert tl.run() is True and tl.start == [0.0, 2.0] and tl.finish == [2.0, 4.0]
+
+
+def test_sensed_task_without_blocks_finishes_when_sensed():
+    """:meth:`Timeline.sensed` with no blocks: the task is done when sensed (``F = C^sen``) and releases its
+    successors. Task 0 sensed until 1.5 outside the engine: F0 = 1.5, task 1 (after it) ready at 1.5."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    tl.sensed(0, 1.5, [])
+    assert tl.sensing_done == [1.5, None] and tl.finish == [1.5, None] and tl.ready == [0.0, 1.5]
+    tl.sensed(1, 3.0, [(3.25, 0, 8.0, 1.0)])
+    assert tl.sensing_done == [1.5, 3.0] and tl.finish == [1.5, None]
+    tl.compute_until(10.0)
+    assert tl.finish == [1.5, 4.25] and tl.blocks[1] == [(0, 8.0, 3.25, 3.25, 4.25)]
