@@ -50,6 +50,8 @@ def test_reward_weights_defaults():
 @pytest.mark.parametrize(
     ("n", "edges", "lam2"),
     [
+        (2, [(0, 1)], 2.0),  # one link: eigenvalues 0, 2
+        (2, [], 0.0),  # two UAVs, no link: disconnected
         (3, [(0, 1), (1, 2)], 1.0),  # path P3: Laplacian eigenvalues 0, 1, 3
         (3, [(0, 1), (1, 2), (0, 2)], 3.0),  # complete K3: 0, 3, 3
         (4, [(0, 1), (1, 2), (2, 3), (3, 0)], 2.0),  # cycle C4: 0, 2, 2, 4

@@ -32,7 +32,6 @@ def simulate_reference(
     uavs, tasks = scenario.uavs, scenario.tasks
     pos = [u.pos for u in uavs]
     preds_left = [len(p) for p in scenario.preds]
-    ready_at: list[float] = [0.0] * m_count
     ready_queue: list[list[tuple[float, int]]] = [[] for _ in range(n)]
     sensing_idle = [True] * n
     cpu_idle = [True] * n
@@ -59,7 +58,6 @@ def simulate_reference(
             _, kind, _, payload = heapq.heappop(heap)
             if kind == READY:
                 (m,) = payload
-                ready_at[m] = t
                 ready_queue[decision.assign[m]].append((t, m))
             elif kind == SENSE_DONE:
                 (m,) = payload
