@@ -6,7 +6,8 @@ test, not run yet, and the score ``killed / (killed + survived + no tests)`` ove
 Mutants argued equivalent (listed in ``scripts/mutation_equivalent.txt``, one mutmut name per line with the
 argument after a ``#``) are left out of the score and counted apart.
 
-Usage: ``python scripts/mutation_score.py [--survivors] [--module PREFIX ...]``
+Usage: ``python scripts/mutation_score.py [--survivors] [--module PREFIX ...]``; ``--pending`` prints the
+names of the mutants not run yet and the survivors instead (``mutmut run $(... --pending)`` re-runs them).
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 MUTANTS = ROOT / "mutants" / "src"
 EQUIVALENT = Path(__file__).with_name("mutation_equivalent.txt")
 # mutmut's exit codes (mutmut.stats.status_by_exit_code)
-STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 34: "skipped", None: "not run"}
+STATUS: dict[int | None, str] = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests"}
+STATUS |= {34: "skipped", None: "not run"}
 STATUS |= {c: "timeout" for c in (36, 24, -24, 152, 255)} | {-11: "segfault", -9: "segfault"}
 
 
@@ -58,13 +60,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--survivors", action="store_true", help="list the surviving mutants")
     ap.add_argument("--module", nargs="*", default=(), help="only modules starting with these prefixes")
+    ap.add_argument(
+        "--pending",
+        action="store_true",
+        help="only print the names of the mutants not run yet and the survivors (for `mutmut run NAMES`)",
+    )
     args = ap.parse_args()
     if not MUTANTS.exists():
         raise SystemExit("no mutmut results: run `make mutation` (or `mutmut run`) first")
     equivalent = equivalent_names()
+    if args.pending:
+        for module, codes in results().items():
+            if not args.module or module.startswith(tuple(args.module)):
+                print("\n".join(n for n, code in codes.items() if code in (None, 0) and n not in equivalent))
+        return
     total: Counter[str] = Counter()
     survivors = []
-    print(f"{'module':44s} {'killed':>7s} {'surv.':>6s} {'no test':>7s} {'equiv.':>6s} {'not run':>7s} {'score':>7s}")
+    head = ("killed", "surv.", "no test", "equiv.", "not run", "score")
+    print(f"{'module':44s} " + " ".join(f"{h:>7s}" for h in head))
     for module, codes in results().items():
         if args.module and not module.startswith(tuple(args.module)):
             continue
@@ -87,10 +100,8 @@ def main() -> None:
 def _row(name: str, c: Counter[str]) -> str:
     run = c["killed"] + c["survived"] + c["no tests"]
     score = f"{100.0 * c['killed'] / run:6.1f}%" if run else "     -"
-    return (
-        f"{name:44s} {c['killed']:7d} {c['survived']:6d} {c['no tests']:7d} {c['equivalent']:6d} "
-        f"{c['not run'] + c['skipped']:7d} {score:>7s}"
-    )
+    counts = (c["killed"], c["survived"], c["no tests"], c["equivalent"], c["not run"] + c["skipped"])
+    return f"{name:44s} " + " ".join(f"{v:7d}" for v in counts) + f" {score:>7s}"
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import pytest
 
 from dualgraph import UAV, Decision, Params, Scenario, Task, simulate
 from dualgraph.physics.channel import full_band_rates
-from dualgraph.physics.generator import candidate_pairs, n_dag_edges
+from dualgraph.physics.generator import ScenarioConfig, candidate_pairs, generate_scenario, n_dag_edges
 from dualgraph.physics.objective import (
     DEFAULT_WEIGHTS,
     LAMBDA2_TOL,
@@ -65,6 +65,81 @@ def test_algebraic_connectivity_hand_worked(n, edges, lam2):
     ``lambda_2 > LAMBDA2_TOL`` (always for a single UAV)."""
     assert algebraic_connectivity(n, edges) == pytest.approx(lam2, abs=1e-12)
     assert is_connected(n, edges) is (lam2 > LAMBDA2_TOL or n < 2)
+
+
+# ---------------------------------------------------------------- generator: defaults and draws
+
+
+def test_generator_defaults_are_the_papers_table():
+    """DESIGN.md §2: paper Table 1 ranges (area 100 m x 100 m, v_max 7-14 m/s, f 6-14 GHz, B_max 18-42 MHz,
+    P_max 0.65-1.65 W, L 5-16 Mbit, c 3-10, deadline 24-58 s, rho_sen 8, R_min 0.10, N0 0.018) and the
+    project's defaults (radius 2-6 m, kappa 1, a_max 4, weight 1, beta0 1e4, alpha 2, d_LOS 150 m,
+    range 60 m, 2 nearest neighbours)."""
+    assert ScenarioConfig() == ScenarioConfig(
+        area=(100.0, 100.0),
+        v_max=(7.0, 14.0),
+        cpu_freq=(6.0, 14.0),
+        b_max=(18.0, 42.0),
+        p_max=(0.65, 1.65),
+        data=(5.0, 16.0),
+        cycles_per_bit=(3.0, 10.0),
+        deadline=(24.0, 58.0),
+        radius=(2.0, 6.0),
+        kappa=(1.0, 1.0),
+        sense_rate=8.0,
+        a_max=4.0,
+        weight=1.0,
+        N0=0.018,
+        R_min=0.10,
+        beta0=1e4,
+        alpha=2.0,
+        d_los=150.0,
+        comm_range=60.0,
+        k_nearest=2,
+    )
+
+
+def test_generated_fields_come_from_the_config():
+    """Every field of a generated scenario is drawn from its configured range (degenerate ranges pin it):
+    with v_max in [9, 9], f in [5, 5] ... each UAV and task carries exactly the configured value; UAVs start
+    at rest inside the area; the parameters are the config's."""
+    cfg = ScenarioConfig(
+        area=(50.0, 20.0),
+        v_max=(9.0, 9.0),
+        cpu_freq=(5.0, 5.0),
+        b_max=(30.0, 30.0),
+        p_max=(1.5, 1.5),
+        data=(7.0, 7.0),
+        cycles_per_bit=(4.0, 4.0),
+        deadline=(33.0, 33.0),
+        radius=(3.0, 3.0),
+        kappa=(2.0, 2.0),
+        sense_rate=6.0,
+        a_max=5.0,
+        weight=0.5,
+        N0=0.02,
+        R_min=0.2,
+    )
+    sc = generate_scenario(np.random.default_rng(3), 4, 5, 0.6, cfg)
+    assert sc.n_uavs == 4 and sc.n_tasks == 5 and len(sc.deps) == n_dag_edges(5, 0.6) == 6
+    for u in sc.uavs:
+        assert (u.v_max, u.cpu_freq, u.b_max, u.p_max, u.kappa, u.sense_rate, u.a_max) == (
+            9.0, 5.0, 30.0, 1.5, 2.0, 6.0, 5.0,
+        )  # fmt: skip
+        assert u.vel == (0.0, 0.0) and 0 <= u.pos[0] <= 50 and 0 <= u.pos[1] <= 20
+    for t in sc.tasks:
+        assert (t.radius, t.data, t.cycles_per_bit, t.weight, t.deadline) == (3.0, 7.0, 4.0, 0.5, 33.0)
+        assert 0 <= t.center[0] <= 50 and 0 <= t.center[1] <= 20
+    assert (sc.params.N0, sc.params.R_min) == (0.02, 0.2)
+    xs = [u.pos[0] for u in sc.uavs] + [t.center[0] for t in sc.tasks]
+    assert max(xs) > 20  # x is drawn over the 50 m side, not the 20 m one
+
+
+@pytest.mark.parametrize(("field", "value"), [("n_uavs", 0), ("n_tasks", 0)])
+def test_generator_rejects_empty_instances(field, value):
+    kwargs = {"n_uavs": 3, "n_tasks": 2, field: value}
+    with pytest.raises(ValueError, match=f"^{field}: must be >= 1, got 0"):
+        generate_scenario(np.random.default_rng(0), **kwargs)
 
 
 # ---------------------------------------------------------------- generator: the task DAG
