@@ -13,7 +13,7 @@ import pytest
 from dualgraph import UAV, Decision, Link, Params, Scenario, Task, Timeline, simulate
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.timeline import flight_time
-from dualgraph.physics.timeline.simulate import parse_rates
+from dualgraph.physics.timeline.simulate import check_rates, parse_rates
 
 
 def _uav(x, y, f=8.0, v=10.0, a=4.0):
@@ -325,3 +325,52 @@ def test_sensed_task_without_blocks_finishes_when_sensed():
     assert tl.sensing_done == [1.5, 3.0] and tl.finish == [1.5, None]
     tl.compute_until(10.0)
     assert tl.finish == [1.5, 4.25] and tl.blocks[1] == [(0, 8.0, 3.25, 3.25, 4.25)]
+
+
+def _two_uav_case():
+    sc = _scenario([_uav(0, 0), _uav(50, 0), _uav(100, 0)], [_task(0, 0)], links=[Link(0, 1, 1.0, 1.0)])
+    return sc, Decision(assign=(0,), topology=((0, 1),), split=(((0, 0.5), (1, 0.5)),))
+
+
+@pytest.mark.parametrize(
+    ("rates", "error", "message"),
+    [
+        ([((0, 1), 4.0)], TypeError, "rates: must be a mapping {(i, j): Mbit/s}, got list"),
+        ({(0, 1, 2): 4.0}, ValidationError, "rates[(0, 1, 2)]: a key must be a pair (i, j) of UAV indices"),
+        ({5: 4.0}, ValidationError, "rates[5]: a key must be a pair (i, j) of UAV indices"),
+        ({(0, 2): 4.0}, ValidationError, "rates[(0, 2)]: (0, 2) is not a retained directed link"),
+        ({(0, 1): 0.0}, ValidationError, "rates[(0, 1)]: must be a finite rate > 0, got 0.0"),
+        ({(0, 1): -2}, ValidationError, "rates[(0, 1)]: must be a finite rate > 0, got -2"),
+        ({(0, 1): math.inf}, ValidationError, "rates[(0, 1)]: must be a finite rate > 0, got inf"),
+        ({(0, 1): "4"}, ValidationError, "rates[(0, 1)]: must be a finite rate > 0, got '4'"),
+        ({(1, 0): 4.0}, ValidationError, "rates: missing rate for link (0, 1) carrying task 0's data"),
+    ],
+)
+def test_check_rates_names_the_bad_rate(rates, error, message):
+    """Given rates must be a mapping ``{(i, j): rate}`` of finite rates > 0 on retained directed links, with
+    a rate on every link that carries data (task 0 sends half of its data from UAV0 to UAV1)."""
+    sc, dec = _two_uav_case()
+    with pytest.raises(error) as err:
+        check_rates(sc, dec, rates)
+    assert str(err.value) == message
+    with pytest.raises(error):
+        simulate(sc, dec, rates=rates)
+
+
+def test_check_rates_accepts_a_valid_mapping():
+    sc, dec = _two_uav_case()
+    check_rates(sc, dec, {(0, 1): 0.5, (1, 0): 2})
+    assert simulate(sc, dec, rates={(0, 1): 0.5}).finish == (9.5,)  # 4 Mbit at 0.5 Mbit/s: 1 + 8, + 0.5
+
+
+def test_simulate_validates_and_allocates_by_default():
+    """``simulate`` checks the decision unless ``validate=False`` and allocates with the named ``allocator``
+    when no rates are given (an unknown allocator is an error)."""
+    sc, dec = _two_uav_case()
+    bad = Decision(assign=(3,), topology=((0, 1),), split=(((0, 1.0),),))
+    with pytest.raises(ValidationError, match=r"^assign\[0\]"):
+        simulate(sc, bad, rates={})
+    with pytest.raises(ValueError, match="method"):
+        simulate(sc, dec, allocator="fastest")
+    auto = simulate(sc, dec)
+    assert auto.finish == simulate(sc, dec, allocator="kkt").finish and auto.finish[0] > 1.5
