@@ -12,7 +12,7 @@ import pytest
 
 from dualgraph import UAV, Decision, Link, Params, Scenario, Task, Timeline, simulate
 from dualgraph.physics.errors import ValidationError
-from dualgraph.physics.timeline import flight_time
+from dualgraph.physics.timeline import flight_time, waypoint
 from dualgraph.physics.timeline.simulate import check_rates, parse_rates
 
 
@@ -37,6 +37,8 @@ def _scenario(uavs, tasks, deps=(), links=()):
     ("dist", "expected"),
     [
         (0.0, 0.0),
+        (0.5, 2.0 * math.sqrt(0.125)),  # short hops too: 0.707 s (not 0.5 / 10)
+        (1.0, 1.0),  # 2 sqrt(1 / 4)
         (10.0, 2.0 * math.sqrt(2.5)),  # below v^2 / 2a = 12.5: a triangle
         (20.0, 2.0 * math.sqrt(5.0)),  # in [v^2 / 2a, v^2 / a) = [12.5, 25): still a triangle (peak 8.94 m/s)
         (25.0, 5.0),  # at v^2 / a the two forms meet: 2 sqrt(25 / 4) = 25 / 10 + 10 / 4 = 5
@@ -374,3 +376,45 @@ def test_simulate_validates_and_allocates_by_default():
         simulate(sc, dec, allocator="fastest")
     auto = simulate(sc, dec)
     assert auto.finish == simulate(sc, dec, allocator="kkt").finish and auto.finish[0] > 1.5
+
+
+# ---------------------------------------------------------------- waypoints, misuse, pauses
+
+
+def test_waypoint_on_the_circle_and_at_the_centre():
+    """``q_{i->m}``: the nearest point of the task circle, or the UAV's own position inside it (also on the
+    circle, and at the centre of a radius-0 task). From (0, 0) to the circle of radius 2 around (10, 0):
+    (8, 0), 8 m."""
+    assert waypoint(0.0, 0.0, 10.0, 0.0, 2.0) == (8.0, 0.0, 8.0)
+    assert waypoint(8.0, 0.0, 10.0, 0.0, 2.0) == (8.0, 0.0, 0.0)  # on the circle
+    assert waypoint(5.0, 5.0, 5.0, 5.0, 0.0) == (5.0, 5.0, 0.0)  # at the centre of a point task
+
+
+def test_run_and_outcome_refuse_out_of_order_calls():
+    sc = _scenario([_uav(0, 0)], [_task(0, 0)])
+    tl = Timeline(sc)
+    with pytest.raises(RuntimeError, match=r"^Timeline\.run: call apply\(\) with a decision first$"):
+        tl.run()
+    tl.apply((0,), (((0, 1.0),),), [[0.0]])
+    with pytest.raises(
+        RuntimeError, match=r"^Timeline\.outcome: the run has not finished; call run\(\) until it"
+    ):
+        tl.outcome()
+
+
+def test_paused_runs_resume_where_they_stopped():
+    """``run(before=t)`` stops before the first event at or after t, ``run(until_finished=m)`` once F_m is
+    known; calling ``run()`` again continues with the same events as one uninterrupted run. UAV0 senses
+    tasks 0, 1, 2 where it stands (sense 1 s, compute 1 s each): S = (0, 1, 2), F = (2, 3, 4)."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0)] * 3)
+    decision = ((0, 0, 0), (((0, 1.0),),) * 3, [[0.0]])
+    whole = Timeline(sc)
+    whole.apply(*decision)
+    assert whole.run() is True
+    assert whole.outcome().start == (0.0, 1.0, 2.0) and whole.outcome().finish == (2.0, 3.0, 4.0)
+    tl = Timeline(sc)
+    tl.apply(*decision)
+    assert tl.run(before=0.0) is False and tl.start == [None, None, None]  # the first start is at 0
+    assert tl.run(before=1.5) is False and tl.start == [0.0, 1.0, None] and tl.now == 1.0
+    assert tl.run(until_finished=1) is False and tl.finish[1] == 3.0 and tl.start[2] == 2.0
+    assert tl.run() is True and tl.outcome() == whole.outcome()
