@@ -212,3 +212,32 @@ def test_full_band_rates_hand_worked():
     g = np.array([[5.0, 3.0, 0.0], [1.75, 5.0, 0.0], [0.0, 0.0, 5.0]])
     r = full_band_rates(np.array([20.0, 10.0, 30.0]), np.array([1.0, 2.0, 1.0]), g, 0.05)
     np.testing.assert_allclose(r, [[0.0, 40.0, 0.0], [30.0, 0.0, 0.0], [0.0, 0.0, 0.0]], rtol=1e-14, atol=0)
+
+
+def test_generator_draw_order_is_pinned():
+    """A seed fixes the scenario because the draw order is fixed (module docstring): UAV x, UAV y (uniform in
+    the area), then per UAV v_max, f, B_max, P_max, kappa; task centres x, y; per task radius, L, c, deadline;
+    then the DAG (a permutation, then the edges). Replaying those draws on the same seed gives every field."""
+    n, m = 4, 5
+    sc = generate_scenario(np.random.default_rng(11), n, m, 0.5)
+    rng = np.random.default_rng(11)
+    cfg = ScenarioConfig()
+    x, y = rng.uniform(0, 100.0, n), rng.uniform(0, 100.0, n)
+    v_max, f, b, p, kap = (
+        rng.uniform(*r, size=n) for r in (cfg.v_max, cfg.cpu_freq, cfg.b_max, cfg.p_max, cfg.kappa)
+    )
+    cx, cy = rng.uniform(0, 100.0, m), rng.uniform(0, 100.0, m)
+    rad, data, cyc, dl = (
+        rng.uniform(*r, size=m) for r in (cfg.radius, cfg.data, cfg.cycles_per_bit, cfg.deadline)
+    )
+    order = rng.permutation(m)
+    for i, u in enumerate(sc.uavs):
+        assert u.pos == (x[i], y[i]) and (u.v_max, u.cpu_freq, u.b_max, u.p_max, u.kappa) == (
+            v_max[i], f[i], b[i], p[i], kap[i],
+        )  # fmt: skip
+    for k, t in enumerate(sc.tasks):
+        assert t.center == (cx[k], cy[k]) and (t.radius, t.data, t.cycles_per_bit, t.deadline) == (
+            rad[k], data[k], cyc[k], dl[k],
+        )  # fmt: skip
+    rank = {int(task): r for r, task in enumerate(order)}
+    assert len(sc.deps) == n_dag_edges(m, 0.5) and all(rank[u] < rank[v] for u, v in sc.deps)
