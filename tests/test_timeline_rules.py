@@ -418,3 +418,61 @@ def test_paused_runs_resume_where_they_stopped():
     assert tl.run(before=1.5) is False and tl.start == [0.0, 1.0, None] and tl.now == 1.0
     assert tl.run(until_finished=1) is False and tl.finish[1] == 3.0 and tl.start[2] == 2.0
     assert tl.run() is True and tl.outcome() == whole.outcome()
+
+
+def test_pauses_at_coinciding_events():
+    """Same three tasks as above. At t = 1 task 0's block arrives and task 1 starts sensing: sensing starts
+    are committed before arrivals at the same instant, so ``run(until_finished=0)`` pauses with task 1
+    started; ``run(before=1.0)`` pauses before both (events at ``before`` are not processed)."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0)] * 3)
+    decision = ((0, 0, 0), (((0, 1.0),),) * 3, [[0.0]])
+    tl = Timeline(sc)
+    tl.apply(*decision)
+    assert tl.run(before=1.0) is False and tl.start == [0.0, None, None] and tl.blocks[0] == []
+    assert tl.run(until_finished=0) is False
+    assert tl.start == [0.0, 1.0, None] and tl.finish == [2.0, None, None] and tl.now == 1.0
+    assert tl.run() is True and tl.finish == [2.0, 3.0, 4.0]
+
+
+def test_epoch_state_includes_arrivals_at_the_epoch_time():
+    """At an epoch t every block arriving by t has been computed (the state the policy sees is complete at
+    t); epochs are counted.
+
+    UAV0 at (0, 0) senses task 0 [0, 1] and computes it [1, 2]: F0 = 2. UAV2 at (60, 0) senses task 1
+    (16 Mbit) [0, 2]; its block arrives at 2 and is computed [2, 4]. UAV1 at (30, 0) senses task 2 (24 Mbit)
+    [0, 3], computed [3, 6]. Task 3 (after 0, UAV1, 16 Mbit) is pending at the epoch t = 2 (UAV1 is busy
+    until 3), where task 1's block is already computed: F1 = 4 known. Task 3: S3 = 3, sensed [3, 5], its
+    block waits for UAV1 until 6: [6, 8]. Task 4 (after 1, UAV0) is pending at the second epoch t = 4:
+    sensed [4, 5], computed [5, 6]."""
+    sc = _scenario(
+        [_uav(0, 0), _uav(30, 0), _uav(60, 0)],
+        [_task(0, 0), _task(60, 0, data=16.0), _task(30, 0, data=24.0), _task(30, 0, data=16.0), _task(0, 0)],
+        deps=[(0, 3), (1, 4)],
+    )
+    tl = Timeline(sc)
+    local = tuple(((i, 1.0),) for i in (0, 2, 1, 1, 0))
+    decision = ((0, 2, 1, 1, 0), local, [[0.0] * 3] * 3)
+    tl.apply(*decision)
+    assert tl.run(stop_at_epoch=True) is False and (tl.now, tl.epoch) == (2.0, 1)
+    assert tl.blocks[1] == [(2, 16.0, 2.0, 2.0, 4.0)] and tl.finish[1] == 4.0 and tl.unstarted == [3, 4]
+    tl.apply(*decision)
+    assert tl.run(stop_at_epoch=True) is False and (tl.now, tl.epoch) == (4.0, 2) and tl.unstarted == [4]
+    tl.apply(*decision)
+    assert tl.run(stop_at_epoch=True) is True
+    out = tl.outcome()
+    assert out.epoch == (0, 0, 0, 1, 2) and out.start == (0.0, 0.0, 0.0, 3.0, 4.0)
+    assert out.finish == (2.0, 4.0, 6.0, 8.0, 6.0)
+
+
+def test_task_without_positive_split_is_done_when_sensed():
+    """An unvalidated decision may give a task no positive split entry: nothing is computed, the task is
+    done when its sensing ends and releases its successors. Task 0 (split ((0, 0.0),)) by UAV0 at its
+    centre: F0 = C0 = 1; task 1 after it: S1 = 1, C1 = 2, F1 = 3."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    tl.apply((0, 0), (((0, 0.0),), ((0, 1.0),)), [[0.0]])
+    assert tl.run() is True
+    out = tl.outcome()
+    assert (
+        out.blocks[0] == () and out.finish == (1.0, 3.0) and out.start == (0.0, 1.0) and out.makespan == 3.0
+    )
