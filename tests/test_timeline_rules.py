@@ -476,3 +476,14 @@ def test_task_without_positive_split_is_done_when_sensed():
     assert (
         out.blocks[0] == () and out.finish == (1.0, 3.0) and out.start == (0.0, 1.0) and out.makespan == 3.0
     )
+
+
+def test_completion_of_a_task_without_blocks_is_an_epoch():
+    """A task done when sensed (no positive split entry) completes at ``C^sen``: an epoch if a task is still
+    pending. Task 0 (split ((0, 0.0),)) sensed [0, 1]: epoch at t = 1 with task 1 (after it) pending."""
+    sc = _scenario([_uav(0, 0)], [_task(0, 0), _task(0, 0)], deps=[(0, 1)])
+    tl = Timeline(sc)
+    assert tl.scenario is sc
+    tl.apply((0, 0), (((0, 0.0),), ((0, 1.0),)), [[0.0]])
+    assert tl.run(stop_at_epoch=True) is False and (tl.now, tl.epoch, tl.unstarted) == (1.0, 1, [1])
+    assert tl.run(stop_at_epoch=True) is True and tl.outcome().finish == (1.0, 3.0)

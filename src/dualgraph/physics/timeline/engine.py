@@ -350,7 +350,6 @@ class Timeline(TimelineState):
                 self.now = max(now, max(fmax, default=0.0))
                 self._candidate, self._dirty = cand, dirty
                 return True
-            self.now = now
 
     # ------------------------------------------------------------------ the compute stage
     def sensed(
