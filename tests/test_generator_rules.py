@@ -241,3 +241,22 @@ def test_generator_draw_order_is_pinned():
         )  # fmt: skip
     rank = {int(task): r for r, task in enumerate(order)}
     assert len(sc.deps) == n_dag_edges(m, 0.5) and all(rank[u] < rank[v] for u, v in sc.deps)
+
+
+def test_generator_sizes_and_link_config():
+    """Defaults N = 5 UAVs, M = 6 tasks (DESIGN.md §2). The candidate links follow the config: with
+    ``comm_range`` 1000 m every pair of the 100 m area is a link; with range 0 and ``k_nearest`` 0 only the
+    repairs remain (a spanning tree: N - 1 links). The channel uses the config's ``alpha`` and ``d_LOS``:
+    ``g = beta0 d^-alpha``, ``rho_LOS = exp(-d / d_LOS)``."""
+    sc = generate_scenario(np.random.default_rng(5))
+    assert (sc.n_uavs, sc.n_tasks) == (5, 6)
+    full = generate_scenario(np.random.default_rng(5), 6, 2, 0.5, ScenarioConfig(comm_range=1000.0))
+    assert len(full.links) == 15
+    tree = generate_scenario(np.random.default_rng(5), 6, 2, 0.5, ScenarioConfig(comm_range=0.0, k_nearest=0))
+    assert len(tree.links) == 5
+    cfg = ScenarioConfig(alpha=3.0, d_los=50.0, beta0=2e4)
+    sc = generate_scenario(np.random.default_rng(5), 4, 2, 0.5, cfg)
+    for link in sc.links:
+        d = float(np.hypot(*np.subtract(sc.uavs[link.i].pos, sc.uavs[link.j].pos)))
+        assert link.gain == pytest.approx(2e4 * max(d, 1.0) ** -3.0, rel=1e-12)
+        assert link.los == pytest.approx(np.exp(-d / 50.0), rel=1e-12)

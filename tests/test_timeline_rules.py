@@ -487,3 +487,12 @@ def test_completion_of_a_task_without_blocks_is_an_epoch():
     tl.apply((0, 0), (((0, 0.0),), ((0, 1.0),)), [[0.0]])
     assert tl.run(stop_at_epoch=True) is False and (tl.now, tl.epoch, tl.unstarted) == (1.0, 1, [1])
     assert tl.run(stop_at_epoch=True) is True and tl.outcome().finish == (1.0, 3.0)
+
+
+def test_task_finishing_before_one_second():
+    """F is the last block's finish whatever its size: UAV0 (rho = 32 Mbit/s, f = 32 GHz) senses 8 Mbit in
+    0.25 s and computes it in 0.25 s: F = 0.5."""
+    uav = UAV(pos=(0.0, 0.0), sense_rate=32.0, cpu_freq=32.0)
+    sc = _scenario([uav], [_task(0, 0)])
+    out = simulate(sc, Decision(assign=(0,), topology=(), split=(((0, 1.0),),)), rates={})
+    assert out.sensing_done == (0.25,) and out.finish == (0.5,) and out.makespan == 0.5
