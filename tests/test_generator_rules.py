@@ -260,3 +260,18 @@ def test_generator_sizes_and_link_config():
         d = float(np.hypot(*np.subtract(sc.uavs[link.i].pos, sc.uavs[link.j].pos)))
         assert link.gain == pytest.approx(2e4 * max(d, 1.0) ** -3.0, rel=1e-12)
         assert link.los == pytest.approx(np.exp(-d / 50.0), rel=1e-12)
+
+
+def test_candidate_links_defaults_and_range_boundary():
+    """Defaults: 60 m range, 2 nearest neighbours (DESIGN.md §2); a pair exactly 60 m apart is in range.
+    UAVs at (0, 0), (60, 0), (30, 10) with k = 0: all three pairs are within 60 m (the 60 m one included).
+    UAVs A (0, 0), B (60.5, 0), C (10, 1), D (50.5, 1): every pair but A-B (60.5 m) is within 60 m, and
+    neither A nor B has the other among its 2 nearest (C, D at 10 and 50.5 m), so A-B is no link; a 61 m
+    range or k = 3 would add it."""
+    tri = np.array([[0.0, 0.0], [60.0, 0.0], [30.0, 10.0]])
+    assert candidate_pairs(tri, 60.0, 0) == [(0, 1), (0, 2), (1, 2)]
+    quad = np.array([[0.0, 0.0], [60.5, 0.0], [10.0, 1.0], [50.5, 1.0]])
+    assert candidate_pairs(quad) == [(0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+    assert (
+        candidate_pairs(quad, 61.0, 2) == candidate_pairs(quad, 60.0, 3) == [(0, 1), *candidate_pairs(quad)]
+    )
