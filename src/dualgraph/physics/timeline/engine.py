@@ -335,7 +335,6 @@ class Timeline(TimelineState):
                 self.now = max(now, max(fmax, default=0.0))
                 self._candidate, self._dirty = cand, dirty
                 return True
-            self.now = now
 
     def _next_candidate(self, now: float) -> tuple[float, float, int] | None:
         """The next sensing start ``(S, r_m, m)``: the smallest ``S = max(Omega_i^sen, r_m, now)`` (ties:
