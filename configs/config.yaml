@@ -39,3 +39,4 @@ hydra:
   job:
     chdir: false
 save_name: default  # file name (without .pt) under save_to
+overwrite: false    # save_to: replace existing <save_name>.* files (checkpoints/ holds the shipped ones)

@@ -61,6 +61,7 @@ detector:                   # dualgraph.app.sim3d.ColourDetector
 sweep: {}                   # mode=experiment: overrides of bench.sim3d, e.g. +sweep.n_seeds=1
 results_dir: results/sim3d  # mode=experiment: runs.csv, summary.csv, metadata.json
 figure: figures/sim3d_makespan.png
+overwrite: false             # mode=experiment / plot: replace existing results and figure (they are committed)
 
 hydra:
   run:

@@ -9,6 +9,11 @@ A job trains its policy if it needs one that is not in ``outputs/models/`` yet (
 on the fixed test seeds and writes ``results/<experiment>/<variant>-s<seed>/`` (CSV + ``metadata.json``). A
 finished job is skipped unless ``force=true``. Experiments: ``configs/experiment/*.yaml``; the logic lives
 in :mod:`dualgraph.experiments` and this file is the Hydra glue.
+
+The job's whole configuration (the variant's with its recipe and overrides) is checked before any work
+(:func:`dualgraph.experiments.configs.check_benchmark_script`): a bad value exits with code 2 and one line
+naming the key. Every output file is written atomically (a unique temporary file in its folder, fsync,
+rename), so two sweeps into one results directory never clash on a file.
 """
 
 from __future__ import annotations
@@ -127,6 +132,7 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
     """Train/load, evaluate on every grid, optionally measure the predictor; returns timing info."""
     from dualgraph.baselines import make_method
     from dualgraph.evaluation import eval_seeds, evaluate, write_csv
+    from dualgraph.evaluation.files import atomic_path, write_text
     from dualgraph.experiments import prediction_rows
 
     b = cfg.bench
@@ -144,7 +150,7 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
         info.update(tinfo, load_seconds=time.perf_counter() - t0)
         curve = Path(tinfo["model_dir"]) / "curve.csv"
         if curve.exists():
-            (out / "curve.csv").write_bytes(curve.read_bytes())
+            write_text(out / "curve.csv", curve.read_text(encoding="utf-8"))
         methods[variant.label] = PolicyMethod(
             policy, mode=b.mode, k=b.k, selector=b.selector, seed=cfg.seed, name=variant.label
         )
@@ -169,7 +175,8 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
             omega=(cfg.env.omega1, cfg.env.omega2, cfg.env.omega3),
         )
     info["eval_seconds"] = time.perf_counter() - t0
-    write_csv(records, str(out / "episodes.csv"))
+    with atomic_path(out / "episodes.csv") as tmp:
+        write_csv(records, tmp)
     if b.prediction and policy is not None:
         t0 = time.perf_counter()
         for grid in b.grids:
@@ -178,10 +185,32 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
                 reconfigure=bool(reconfigure), mode=b.mode, k=b.k, torch_seed=cfg.seed,
                 allocator=cfg.env.allocator,
             )  # fmt: skip
-        write_csv(preds, str(out / "prediction.csv"))
+        with atomic_path(out / "prediction.csv") as tmp:
+            write_csv(preds, tmp)
         info["prediction_seconds"] = time.perf_counter() - t0
     info["n_episodes"] = len(records)
     return info
+
+
+def preflight(cfg: DictConfig, variant) -> None:
+    """Check the job's whole configuration (the variant's, as it will train) before any work."""
+    from dualgraph.baselines import METHOD_NAMES
+    from dualgraph.experiments.configs import check_benchmark_script, fail
+    from dualgraph.physics.errors import ValidationError
+
+    try:
+        check_benchmark_script(plain(cfg), learned=False)
+        if variant.learned:
+            check_benchmark_script(plain(variant_config(cfg, variant)), learned=True)
+    except ValidationError as exc:
+        fail(str(exc))
+    except SystemExit:
+        raise
+    except Exception as exc:  # an interpolation or merge that does not resolve
+        fail(f"config: {type(exc).__name__}: {exc}")
+    for name in variant.methods:
+        if name not in METHOD_NAMES:
+            fail(f"variants.{variant.name}.methods: {name!r} is not a method ({', '.join(METHOD_NAMES)})")
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="config")
@@ -208,6 +237,7 @@ def main(cfg: DictConfig) -> None:
     if cfg.variant not in cfg.variants:
         raise SystemExit(f"variant={cfg.variant}: not in experiment {cfg.bench.name} ({list(cfg.variants)})")
     variant = Variant.from_dict(cfg.variant, plain(cfg.variants[cfg.variant]))
+    preflight(cfg, variant)
     job = job_name(variant.name, cfg.seed)
     if not variant.runs_for(cfg.seed):
         print(

@@ -13,13 +13,17 @@ Output: every episode as CSV plus the printed table. By default both go into a n
 ``outputs/evaluate/<date>/<time>/`` (``quality.csv``, ``table.txt``); ``--out FILE.csv`` writes the CSV
 (and ``FILE.txt``) there instead, and refuses an existing file unless ``--overwrite`` is given, so the
 committed ``results/quality.csv`` is never replaced by accident. The script prints where it writes, first.
-Bad arguments (a missing or unloadable checkpoint, an unwritable ``--out``) exit with code 2 and one line.
+Bad arguments (a missing or unloadable checkpoint, an unwritable ``--out``, ``--out`` not ending in
+``.csv``, K outside 1..1024, more than 10,000 seeds per cell) exit with code 2 and one line, before the
+evaluation. Several checkpoints get distinct row labels (their file stems, or their paths where two stems
+are equal); the files are written atomically.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 from collections import defaultdict
@@ -30,6 +34,8 @@ import torch
 
 from dualgraph.baselines import make_method
 from dualgraph.evaluation import aggregate, eval_seeds, evaluate, mean_ci, write_csv
+from dualgraph.evaluation.files import atomic_path, write_text
+from dualgraph.experiments.configs import MAX_EVAL_SEEDS, MAX_K
 from dualgraph.nn.method import PLANS, PolicyMethod
 
 REFERENCES = ("greedy", "heft", "heft_all")
@@ -52,8 +58,8 @@ def parse_mode(spec: str) -> tuple[str, int, str, str]:
         raise UsageError(f"--modes: {spec!r}: PLAN must be one of {', '.join(PLANS)}, got {plan!r}")
     if mode not in ("greedy", "sample"):
         raise UsageError(f"--modes: {spec!r}: MODE must be greedy or sample, got {mode!r}")
-    if not k.isdigit() or int(k) < 1:
-        raise UsageError(f"--modes: {spec!r}: K must be a positive integer, got {k!r}")
+    if not re.fullmatch(r"[0-9]{1,12}", k) or not 1 <= int(k) <= MAX_K:
+        raise UsageError(f"--modes: {spec!r}: K must be an integer in 1..{MAX_K}, got {k!r}")
     if sel not in ("predictor", "simulator"):
         raise UsageError(f"--modes: {spec!r}: SELECTOR must be predictor or simulator, got {sel!r}")
     return mode, int(k), sel, plan
@@ -81,6 +87,8 @@ def output_paths(out: str | None, overwrite: bool) -> tuple[str, str]:
         return os.path.join(run, "quality.csv"), os.path.join(run, "table.txt")
     if os.path.isdir(out):
         raise UsageError(f"--out: {out}: is a directory (give a CSV file name)")
+    if not out.endswith(".csv"):
+        raise UsageError(f"--out: {out}: must end in .csv (the table goes next to it as .txt)")
     table = os.path.splitext(out)[0] + ".txt"
     for path in (out, table):
         if os.path.exists(path) and not overwrite:
@@ -89,6 +97,30 @@ def output_paths(out: str | None, overwrite: bool) -> tuple[str, str]:
     if os.path.exists(parent) and not os.path.isdir(parent):
         raise UsageError(f"--out: {parent}: not a directory")
     return out, table
+
+
+def labels(paths: list[str]) -> dict[str, str]:
+    """Distinct row labels of the checkpoints: their file stems, or (where two stems are equal) their paths
+    without the suffix; the same file twice is an error."""
+    real = [os.path.realpath(p) for p in paths]
+    if len(set(real)) < len(real):
+        dup = next(p for p, r in zip(paths, real, strict=True) if real.count(r) > 1)
+        raise UsageError(f"--checkpoint: {dup} is given twice")
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) == len(stems):
+        return dict(zip(paths, stems, strict=True))
+    return {p: os.path.splitext(os.path.normpath(p))[0] for p in paths}
+
+
+def check_writable(path: str) -> None:
+    """The folder of ``path`` exists (it is created) and is writable: checked before the evaluation."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot create the folder of {path} ({exc.strerror or exc})") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UsageError(f"--out: {folder}: the folder is not writable")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -120,8 +152,8 @@ def run(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--overwrite", action="store_true", help="allow --out to replace an existing file")
     args = ap.parse_args(argv)
-    if args.seeds_per_cell < 1:
-        raise UsageError(f"--seeds-per-cell: must be >= 1, got {args.seeds_per_cell}")
+    if not 1 <= args.seeds_per_cell <= MAX_EVAL_SEEDS:
+        raise UsageError(f"--seeds-per-cell: must be in 1..{MAX_EVAL_SEEDS}, got {args.seeds_per_cell}")
     modes = [parse_mode(spec) for spec in args.modes]
     csv_path, table_path = output_paths(args.out, args.overwrite)
     policies = {ck: load_policy(ck) for ck in args.checkpoint}
@@ -131,15 +163,13 @@ def run(argv: list[str] | None = None) -> int:
             baselines[name] = make_method(name)
         except (KeyError, ValueError) as exc:
             raise UsageError(f"--baselines: {exc}") from None
-    try:
-        os.makedirs(os.path.dirname(os.path.abspath(csv_path)), exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out: cannot create the folder of {csv_path} ({exc.strerror})") from None
+    check_writable(csv_path)
+    tags = labels(args.checkpoint)
     print(f"writing the episodes to {csv_path} and the table to {table_path}", flush=True)
     torch.set_num_threads(1)
     methods = {}
     for ck, pol in policies.items():
-        tag = "" if len(args.checkpoint) == 1 else f"{Path(ck).stem}:"
+        tag = "" if len(args.checkpoint) == 1 else f"{tags[ck]}:"
         for mode, k, sel, plan in modes:
             name = f"{tag}policy[{mode},K={k},{sel[:4]}{'' if plan == 'epoch' else ',' + plan}]"
             methods[name] = PolicyMethod(pol, mode=mode, k=k, selector=sel, plan=plan)
@@ -158,7 +188,8 @@ def run(argv: list[str] | None = None) -> int:
         reconfigure=not args.no_reconfigure,
     )
     wall = time.perf_counter() - t0
-    write_csv(recs, csv_path)
+    with atomic_path(csv_path) as tmp:
+        write_csv(recs, tmp)
     n_ep = len(recs) // len(methods)
     lines = [
         f"{n_ep} episodes per method (M = 1..6 x 4 complexities x {args.seeds_per_cell} seeds), {wall:.0f} s"
@@ -190,8 +221,7 @@ def run(argv: list[str] | None = None) -> int:
         lines.append(line)
     text = "\n".join(lines)
     print(text)
-    with open(table_path, "w", encoding="utf-8") as fh:
-        fh.write(text + "\n")
+    write_text(table_path, text + "\n")
     print(f"wrote {csv_path} and {table_path}")
     return 0
 

@@ -12,6 +12,10 @@ speed flights, timeline with trapezoid flights, kinematic execution); writes ``t
 
 The decision is a baseline's (``method=``, Greedy by default) or the trained policy's (``checkpoint=``); the
 decision, report and figures are :mod:`dualgraph.experiments.application`.
+
+The whole configuration is checked first (:func:`dualgraph.experiments.configs.check_application`): a bad
+key, value, text or checkpoint exits with code 2 and one line naming it, before any execution (at most
+20,000 image frames per plan). ``execution.json`` is written atomically.
 """
 
 from __future__ import annotations
@@ -23,21 +27,34 @@ import hydra
 import matplotlib
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 matplotlib.use("Agg")
 
 from dualgraph.experiments.application import plan, plot_gantt, plot_trajectories, report  # noqa: E402
+from dualgraph.experiments.configs import check_application, check_frames, exit_on_error, fail  # noqa: E402
+from dualgraph.experiments.provenance import write_text  # noqa: E402
 from dualgraph.language import text_to_graph  # noqa: E402
 from dualgraph.physics.control.execution import execute  # noqa: E402
 from dualgraph.physics.timeline.simulate import simulate  # noqa: E402
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="nl2exec")
+@exit_on_error
 def main(cfg: DictConfig) -> None:
+    try:
+        plain = OmegaConf.to_container(cfg, resolve=True)
+    except Exception as e:  # an interpolation that does not resolve
+        fail(f"config: {e}")
+    check_application(plain)
+    if cfg.checkpoint is not None:
+        from dualgraph.nn.method import load_policy
+
+        load_policy(cfg.checkpoint)  # a bad file: one line naming it, before any work
     client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
     graph = text_to_graph(cfg.text, client)
     sc, dec, source, out = plan(graph, cfg.scenario, cfg.seed, cfg.method, cfg.checkpoint, cfg.allocator)
+    check_frames(sc, cfg.frame_size)
     trap = simulate(sc, dec, allocator=cfg.allocator, flight_model="trapezoid")
     ex = execute(sc, dec, out, dt=cfg.control.dt, config=instantiate(cfg.control), frame_size=cfg.frame_size)
     print(report(graph, sc, dec, out, trap, ex, source))
@@ -52,8 +69,7 @@ def main(cfg: DictConfig) -> None:
         "timeline_trapezoid_makespan": trap.makespan,
         "execution": ex.to_dict(),
     }
-    with open(os.path.join(run_dir, "execution.json"), "w", encoding="utf-8") as fh:
-        json.dump(summary, fh, indent=1)
+    write_text(os.path.join(run_dir, "execution.json"), json.dumps(summary, indent=1))
     print(f"wrote trajectories.png, gantt.png, execution.json to {run_dir}")
 
 

@@ -9,7 +9,13 @@
 
 mode=run writes ``execution.json``, ``frames/`` (PNG), ``trajectories_3d.png`` and ``gantt.png`` into the
 Hydra run directory; mode=experiment writes ``runs.csv``, ``summary.csv`` and ``metadata.json`` into
-``results_dir`` and the figure to ``figure``. The backend is :mod:`dualgraph.app.sim3d`.
+``results_dir`` and the figure to ``figure``; existing results or a figure are replaced only with
+``overwrite=true``. The backend is :mod:`dualgraph.app.sim3d`.
+
+The whole configuration is checked first (:func:`dualgraph.app.sim3d.config.check_sim3d`): a bad key,
+value, graph file, text or checkpoint exits with code 2 and one line naming it, before any simulation;
+``sim.hz`` <= 2000, ``sim.t_max`` <= 3600 s and at most 20,000 frames per plan. ``execution.json`` is
+strict JSON: a non-finite result is an error naming the quantity.
 """
 
 from __future__ import annotations
@@ -29,11 +35,16 @@ from omegaconf import DictConfig, OmegaConf
 
 matplotlib.use("Agg")
 
+from dualgraph.app.output import find_nonfinite  # noqa: E402
 from dualgraph.app.sim3d import ColourDetector, SimConfig, run_plan  # noqa: E402
 from dualgraph.app.sim3d import experiment as exp  # noqa: E402
+from dualgraph.app.sim3d.config import check_sim3d  # noqa: E402
 from dualgraph.app.sim3d.plots import fig_experiment, plot_gantt_3d, plot_trajectories_3d  # noqa: E402
 from dualgraph.experiments.application import plan  # noqa: E402
+from dualgraph.experiments.configs import check_frames, exit_on_error, fail  # noqa: E402
+from dualgraph.experiments.provenance import write_json, write_text  # noqa: E402
 from dualgraph.language import TaskGraph, text_to_graph  # noqa: E402
+from dualgraph.physics.errors import ValidationError, read_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,28 +53,57 @@ def _plain(node) -> dict:
     return OmegaConf.to_container(node, resolve=True)  # type: ignore[return-value]
 
 
-def run(cfg: DictConfig) -> None:
-    if cfg.graph is not None:  # a task-graph JSON file (the schema of `python -m dualgraph nl2graph`)
-        graph = TaskGraph.from_dict(json.loads(Path(to_absolute_path(cfg.graph)).read_text(encoding="utf-8")))
-    else:
-        client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
-        graph = text_to_graph(cfg.quick_text if cfg.quick else cfg.text, client)
+def load_graph(cfg: DictConfig) -> TaskGraph:
+    """The task graph: ``graph`` (a JSON file, the schema of `python -m dualgraph nl2graph`) or the text."""
+    if cfg.graph is not None:
+        path = to_absolute_path(cfg.graph)
+        try:
+            return TaskGraph.from_dict(read_json(path))
+        except ValidationError as e:
+            where = e.field if e.field.startswith(path) else f"{path}: {e.field}"
+            raise ValidationError(f"graph: {where}", e.reason) from None
+    client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
+    return text_to_graph(cfg.quick_text if cfg.quick else cfg.text, client)
+
+
+def check_checkpoint(path: str | None, key: str = "checkpoint") -> None:
+    """A policy checkpoint that does not load is an error naming ``key``, before any simulation."""
+    if path is not None:
+        from dualgraph.nn.method import load_policy
+
+        try:
+            load_policy(to_absolute_path(path))
+        except ValidationError as e:
+            raise ValidationError(key, str(e)) from None
+
+
+def run(cfg: DictConfig, sim: SimConfig, detector: ColourDetector) -> None:
+    check_checkpoint(cfg.checkpoint)
+    graph = load_graph(cfg)
     sc, dec, source, out = plan(graph, cfg.scenario, cfg.seed, cfg.method, cfg.checkpoint, cfg.allocator)
+    check_frames(sc, cfg.frame_size)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     ex = run_plan(
         sc,
         dec,
         out,
         control=instantiate(cfg.control),
-        config=SimConfig.from_dict(_plain(cfg.sim)),
+        config=sim,
         frame_size=cfg.frame_size,
-        detector=ColourDetector(**_plain(cfg.detector)),
+        detector=detector,
         frames_dir=run_dir / "frames" if cfg.save_frames else None,
     )
     names = [t.name for t in graph.tasks]
     summary = ex.to_dict(names, [int(i) for i in out.sensing_uav])
     summary.update(task_graph=graph.to_dict(), decision=dec.to_dict(), decision_source=source)
-    (run_dir / "execution.json").write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
+    summary = json.loads(json.dumps(summary, default=float))  # numpy scalars as floats
+    hit = find_nonfinite(summary)
+    if hit is not None:
+        fail(
+            f"execution.json: {hit[0]}: the result is not finite ({hit[1]}; faults "
+            f"{[f['kind'] for f in ex.faults]}); nothing was written"
+        )
+    write_text(run_dir / "execution.json", json.dumps(summary, indent=1, allow_nan=False))
     plot_trajectories_3d(str(run_dir / "trajectories_3d.png"), sc, ex, names)
     plot_gantt_3d(str(run_dir / "gantt.png"), names, out, ex)
     print(f"decision ({source}): assign {list(dec.assign)}")
@@ -103,18 +143,33 @@ def plot(cfg: DictConfig, summary: list | None = None) -> Path:
     return fig_path
 
 
+def refuse_overwrite(cfg: DictConfig, paths: list[Path]) -> None:
+    """Existing output files are replaced only with ``overwrite=true`` (results and figures are committed)."""
+    if not cfg.get("overwrite", False):
+        for p in paths:
+            if p.exists():
+                fail(f"overwrite: {p} exists; pass overwrite=true to replace it")
+
+
 def experiment(cfg: DictConfig) -> None:
     bench = OmegaConf.load(ROOT / "configs" / "experiment" / "sim3d.yaml").bench.sim3d
     grid = _plain(OmegaConf.merge(bench, cfg.sweep))
     if cfg.quick:
         grid.update(complexity=grid["complexity"][:: max(1, len(grid["complexity"]) - 1)], n_seeds=1)
     grid["checkpoint"] = to_absolute_path(grid["checkpoint"])
-    sweep = exp.Sweep(**{k: tuple(v) if isinstance(v, list) else v for k, v in grid.items()})
+    try:
+        sweep = exp.Sweep(**{k: tuple(v) if isinstance(v, list) else v for k, v in grid.items()})
+    except (TypeError, ValueError) as e:
+        raise ValidationError("sweep", str(e).removeprefix("Sweep.")) from None
+    if "proposed" in sweep.methods:
+        check_checkpoint(grid["checkpoint"], "sweep.checkpoint")
+    out = Path(to_absolute_path(cfg.results_dir))
+    refuse_overwrite(cfg, [out / n for n in ("runs.csv", "summary.csv", "metadata.json")])
+    refuse_overwrite(cfg, [Path(to_absolute_path(cfg.figure))])
     t0 = time.perf_counter()
     rows = exp.run_sweep(sweep, instantiate(cfg.control), SimConfig.from_dict(_plain(cfg.sim)), progress=True)
     wall = time.perf_counter() - t0
     summary = exp.summarise(rows)
-    out = Path(to_absolute_path(cfg.results_dir))
     out.mkdir(parents=True, exist_ok=True)
     exp.write_csv(out / "runs.csv", rows, exp.RUN_FIELDS)
     exp.write_csv(out / "summary.csv", summary, exp.SUMMARY_FIELDS)
@@ -125,7 +180,7 @@ def experiment(cfg: DictConfig) -> None:
         "python": platform.python_version(),
         "overrides": [a for a in sys.argv[1:] if not a.startswith(("hydra.", "results_dir=", "figure="))],
     }
-    (out / "metadata.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
+    write_json(out / "metadata.json", meta)
     fig_path = plot(cfg, summary)
     for r in summary:
         if r["complexity"] == "all":
@@ -140,15 +195,20 @@ def experiment(cfg: DictConfig) -> None:
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="sim3d")
+@exit_on_error
 def main(cfg: DictConfig) -> None:
+    try:
+        plain = OmegaConf.to_container(cfg, resolve=True)
+    except Exception as e:  # an interpolation that does not resolve
+        fail(f"config: {e}")
+    sim, detector = check_sim3d(plain)
     if cfg.mode == "run":
-        run(cfg)
+        run(cfg, sim, detector)
     elif cfg.mode == "experiment":
         experiment(cfg)
-    elif cfg.mode == "plot":
-        print(f"wrote {plot(cfg)}")
     else:
-        raise SystemExit(f"mode: must be run, experiment or plot, got {cfg.mode!r}")
+        refuse_overwrite(cfg, [Path(to_absolute_path(cfg.figure))])
+        print(f"wrote {plot(cfg)}")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,12 @@ start, the stage-3 model selection, and the evaluation table at the end. The fin
 stages are all done trains nothing and says so (the checkpoint's weights are then evaluated).
 
 Scalars go to TensorBoard in the Hydra run directory; checkpoints are ``checkpoint.pt`` (latest) and
-``final.pt`` there, and ``save_to=DIR`` also writes ``DIR/<name>.pt`` with its config and evaluation table.
+``final.pt`` there, and ``save_to=DIR`` also writes ``DIR/<name>.pt`` with its config and evaluation table
+(existing files there are replaced only with ``overwrite=true``: ``checkpoints/`` holds the shipped ones).
+
+The whole configuration is checked before any work (:func:`dualgraph.experiments.configs.check_train_script`:
+every key of env, train, model, algo, eval and the top level, the training memory, the resume file, a
+writable ``save_to``): a bad value exits with code 2 and one line naming the key and the allowed range.
 """
 
 from __future__ import annotations
@@ -31,6 +36,54 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger("train")
+
+SAVED = ("{name}.pt", "{name}.yaml", "{name}_evaluation.txt", "{name}_evaluation.csv")
+
+
+def preflight(cfg: DictConfig) -> None:
+    """Check the whole configuration before any work; a bad value exits 2 with one line naming the key."""
+    from dualgraph.experiments.configs import check_train_script, fail
+    from dualgraph.physics.errors import ValidationError
+
+    try:
+        plain = OmegaConf.to_container(cfg, resolve=True)
+    except Exception as exc:  # an interpolation that does not resolve
+        fail(f"config: {exc}")
+    try:
+        check_train_script(plain)
+    except ValidationError as exc:
+        fail(str(exc))
+    if cfg.resume is not None:
+        from dualgraph.rl.checkpoint import load_checkpoint
+
+        if not os.path.isfile(str(cfg.resume)):
+            fail(f"resume: {cfg.resume}: no such checkpoint file")
+        try:
+            load_checkpoint(str(cfg.resume))
+        except Exception as exc:  # a checkpoint that does not load: one line, not a traceback
+            fail(f"resume: {cfg.resume}: cannot load the checkpoint ({type(exc).__name__}: {exc})")
+    if cfg.save_to:
+        check_save_to(str(cfg.save_to), cfg.get("save_name", "default"), bool(cfg.get("overwrite", False)))
+
+
+def check_save_to(folder: str, name: str, overwrite: bool) -> None:
+    """``save_to`` must be (or become) a writable folder whose ``<name>.*`` files exist only with
+    ``overwrite=true`` -- checked before training, not after it."""
+    from dualgraph.experiments.configs import fail
+
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        fail(f"save_to: {folder}: not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        fail(f"save_to: {folder}: cannot create the folder ({exc.strerror or exc})")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        fail(f"save_to: {folder}: the folder is not writable")
+    if not overwrite:
+        for pattern in SAVED:
+            path = os.path.join(folder, pattern.format(name=name))
+            if os.path.exists(path):
+                fail(f"save_to: {path} exists; pass overwrite=true to replace it (save_name=... to keep it)")
 
 
 def hparam_table(cfg: dict) -> str:
@@ -115,7 +168,10 @@ def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> str:
         complexity=list(cfg.eval.complexity),
         reconfigure=cfg.env.reconfigure,
     )
-    write_csv(recs, os.path.join(out_dir, "evaluation.csv"))
+    from dualgraph.evaluation.files import atomic_path
+
+    with atomic_path(os.path.join(out_dir, "evaluation.csv")) as tmp:
+        write_csv(recs, tmp)
     rows = aggregate(recs, by=("method",))
     lines = [f"{'method':<10}{'makespan (s)':>22}{'completed tasks':>20}{'decision time (ms)':>20}"]
     for r in rows:
@@ -132,15 +188,13 @@ def main(cfg: DictConfig) -> None:
 
     from dualgraph.rl.stages import Trainer
 
+    preflight(cfg)
     torch.set_num_threads(cfg.torch_threads)
     out_dir = HydraConfig.get().runtime.output_dir
     log.info("run directory %s (TensorBoard logs, checkpoints, evaluation, train.log)", out_dir)
     log.info(grid_text(cfg))
     for note in grid_notes(cfg):
         log.warning(note)
-    if cfg.resume is not None and not os.path.isfile(str(cfg.resume)):
-        print(f"error: resume: {cfg.resume}: no such checkpoint file", file=sys.stderr)
-        sys.exit(2)
     plain = OmegaConf.to_container(cfg, resolve=True)
     writer = SummaryWriter(out_dir)
     writer.add_text("hyperparameters", hparam_table(plain))
@@ -152,17 +206,6 @@ def main(cfg: DictConfig) -> None:
     policy_cfg = instantiate(cfg.model)
     ppo_cfg = instantiate(cfg.algo)
     t0 = time.perf_counter()
-    if cfg.resume is not None:
-        from dualgraph.rl.checkpoint import load_checkpoint
-
-        try:
-            load_checkpoint(str(cfg.resume))
-        except Exception as exc:  # a checkpoint that does not load: one line, not a traceback
-            msg = " ".join(str(exc).split())
-            msg = msg.split(". ")[0][:200] if len(msg) > 200 else msg
-            print(f"error: resume: {cfg.resume}: cannot load the checkpoint ({type(exc).__name__}: {msg})",
-                  file=sys.stderr)  # fmt: skip
-            sys.exit(2)
     trainer = Trainer(
         train_cfg, policy_cfg, ppo_cfg, log=writer.add_scalar, resume=cfg.resume, progress=cfg.progress
     )
@@ -189,21 +232,17 @@ def main(cfg: DictConfig) -> None:
     writer.close()
     summary = f"training wall time {train_s:.0f} s (all stages)\n{table}"
     log.info("%s\n%s", grid_text(cfg), summary)
-    with open(os.path.join(out_dir, "evaluation.txt"), "w") as fh:
-        fh.write(summary + "\n")
+    write_text(os.path.join(out_dir, "evaluation.txt"), summary + "\n")
     if cfg.save_to:
-        os.makedirs(cfg.save_to, exist_ok=True)
         name = cfg.get("save_name", "default")
-        shutil.copy(final, os.path.join(cfg.save_to, f"{name}.pt"))
-        with open(os.path.join(cfg.save_to, f"{name}.yaml"), "w") as fh:
-            fh.write(OmegaConf.to_yaml(cfg))
-        with open(os.path.join(cfg.save_to, f"{name}_evaluation.txt"), "w") as fh:
-            fh.write(summary + "\n")
-        shutil.copy(
+        check_save_to(str(cfg.save_to), name, bool(cfg.get("overwrite", False)))  # again: not taken meanwhile
+        copy_file(final, os.path.join(cfg.save_to, f"{name}.pt"))
+        write_text(os.path.join(cfg.save_to, f"{name}.yaml"), OmegaConf.to_yaml(cfg))
+        write_text(os.path.join(cfg.save_to, f"{name}_evaluation.txt"), summary + "\n")
+        copy_file(
             os.path.join(out_dir, "evaluation.csv"), os.path.join(cfg.save_to, f"{name}_evaluation.csv")
         )
-    with open(os.path.join(out_dir, "timing.json"), "w") as fh:
-        json.dump({"train_seconds": train_s}, fh)
+    write_text(os.path.join(out_dir, "timing.json"), json.dumps({"train_seconds": train_s}))
     log.info(
         "final checkpoint %s%s",
         final,
@@ -211,6 +250,20 @@ def main(cfg: DictConfig) -> None:
         if cfg.save_to
         else "",
     )
+
+
+def write_text(path: str, text: str) -> None:
+    from dualgraph.evaluation.files import write_text as atomic_text
+
+    atomic_text(path, text)
+
+
+def copy_file(src: str, dst: str) -> None:
+    """Copy atomically (a unique temporary file in the target folder, fsync, rename)."""
+    from dualgraph.evaluation.files import atomic_path
+
+    with atomic_path(dst) as tmp:
+        shutil.copyfile(src, tmp)
 
 
 def _budget() -> str:

@@ -11,6 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dualgraph.evaluation.files import atomic_path, write_text
+
 LIBRARIES = ("dualgraph", "numpy", "scipy", "networkx", "cvxpy", "clarabel", "gymnasium", "torch")
 
 
@@ -18,15 +20,22 @@ LIBRARIES += ("hydra-core", "omegaconf", "matplotlib", "hydra-joblib-launcher", 
 
 
 METADATA = "metadata.json"
+__all__ = [
+    "METADATA",
+    "atomic_path",
+    "git_info",
+    "library_versions",
+    "write_json",
+    "write_metadata",
+    "write_text",
+]
 
 
 # ---------------------------------------------------------------------------------------------- metadata
 def write_json(path: str | os.PathLike, obj: Any) -> None:
-    """Write JSON atomically (temporary file, then rename)."""
-    tmp = f"{path}.tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=True, default=str)
-    os.replace(tmp, path)
+    """Write JSON atomically (:func:`dualgraph.evaluation.files.atomic_path`: a unique temporary file in
+    the folder, ``fsync``, rename; concurrent writers of one folder never collide)."""
+    write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=str))
 
 
 def git_info(root: str | os.PathLike = ".") -> dict[str, Any]:

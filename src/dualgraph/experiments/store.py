@@ -16,7 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from dualgraph.evaluation import write_csv
+from dualgraph.evaluation.files import atomic_path
 from dualgraph.experiments.provenance import write_json
+from dualgraph.physics.errors import ValidationError
 
 CURVE_COLUMNS = ("stage", "step", "reward", "makespan", "n_success", "success_rate", "reconfigurations")
 CURVE_COLUMNS += (
@@ -88,6 +90,36 @@ def curve_rows(log: Mapping[tuple[str, int], float]) -> list[dict[str, Any]]:
     return sorted(rows.values(), key=lambda r: (order.get(r["stage"], 9), r["step"]))
 
 
+def check_spec(directory: Path, spec: Mapping[str, Any]) -> None:
+    """The store directory's ``spec.json`` (if any) must be ``spec``: a key never holds weights trained under
+    another spec (a :class:`~dualgraph.physics.errors.ValidationError` naming the directory otherwise)."""
+    path = directory / "spec.json"
+    if not path.exists():
+        return
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        stored = None
+    if stored != json.loads(json.dumps(dict(spec), sort_keys=True, default=str)):
+        raise ValidationError(
+            str(directory), "its spec.json differs from the spec of this key; remove the folder to retrain"
+        )
+
+
+def resumable(checkpoint: Path, train: Any, ppo_cfg: Any) -> bool:
+    """Whether ``checkpoint`` was written under the same train and PPO settings (the store resumes only
+    from such a checkpoint: an exact resume of the same training)."""
+    from dualgraph.rl.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        cfg = load_checkpoint(str(checkpoint)).get("config", {})
+    except CheckpointError:
+        return False
+    want = json.loads(json.dumps({"train": dataclasses.asdict(train), "ppo": dataclasses.asdict(ppo_cfg)}))
+    got = {"train": cfg.get("train", {}), "ppo": cfg.get("ppo", {})}
+    return got == want
+
+
 def train_or_load(
     directory: str | os.PathLike,
     train: Any,
@@ -119,14 +151,20 @@ def train_or_load(
     final = d / "final.pt"
     with open(d / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
+        if spec is not None:
+            check_spec(d, spec)
         trained = not final.exists()
         if trained:
             if spec is not None:
                 write_json(d / "spec.json", dict(spec))
             ck = d / "checkpoint.pt"
+            tc = dataclasses.replace(train, out_dir=str(d))
+            if ck.exists() and not resumable(ck, tc, ppo_cfg):
+                ck.unlink()  # written under other settings: its weights are not this key's
+                (d / "train_log.csv").unlink(missing_ok=True)
+                (d / "timing.json").unlink(missing_ok=True)
             log = ScalarLog(d / "train_log.csv")
             t0 = time.perf_counter()
-            tc = dataclasses.replace(train, out_dir=str(d))
             trainer = Trainer(
                 tc, policy_cfg, ppo_cfg, log=log, resume=str(ck) if ck.exists() else None, progress=progress
             )
@@ -135,9 +173,9 @@ def train_or_load(
             secs = time.perf_counter() - t0
             prev = json.loads((d / "timing.json").read_text()) if (d / "timing.json").exists() else {}
             write_json(d / "timing.json", {"train_seconds": secs + prev.get("train_seconds", 0.0)})
-            write_csv(curve_rows(read_scalar_log(d / "train_log.csv")), str(d / "curve.csv"))
-            trainer.save("final", str(d / "final.pt.part"))
-            os.replace(d / "final.pt.part", final)
+            with atomic_path(d / "curve.csv") as tmp:
+                write_csv(curve_rows(read_scalar_log(d / "train_log.csv")), tmp)
+            trainer.save("final", str(final))  # atomic: a unique temporary file, fsync, rename
         timing = json.loads((d / "timing.json").read_text()) if (d / "timing.json").exists() else {}
     policy = DualGraphPolicy.from_checkpoint(str(final))
     # relative to the working directory when below it: no machine paths in results

@@ -103,7 +103,7 @@ def clear_job(job_dir: str | os.PathLike) -> None:
     """Remove a job's results (metadata first, so an interruption leaves it unfinished)."""
     d = Path(job_dir)
     if (d / METADATA).exists():
-        (d / METADATA).unlink()
+        (d / METADATA).unlink(missing_ok=True)
     for p in d.glob("*") if d.is_dir() else []:
         if p.is_file():
-            p.unlink()
+            p.unlink(missing_ok=True)

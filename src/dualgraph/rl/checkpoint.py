@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from dualgraph.evaluation.files import atomic_path
 from dualgraph.nn.method import CheckpointError, check_weights, read_checkpoint
 from dualgraph.nn.policy import DualGraphPolicy, PolicyConfig
 
@@ -25,8 +26,11 @@ def save_checkpoint(
     np_rng: np.random.Generator,
     config: dict[str, Any],
     extra: dict[str, Any] | None = None,
+    tensors: dict[str, dict[str, torch.Tensor]] | None = None,
 ) -> None:
-    """Write model, optimiser, RNG states, stage/step and the run config (plain containers only)."""
+    """Write model, optimiser, RNG states, stage/step and the run config (plain containers only; ``tensors``:
+    further state dicts by name, e.g. stage 3's best weights so far). The write is atomic and durable
+    (:func:`~dualgraph.evaluation.files.atomic_path`)."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     ck = {
         **policy.checkpoint_dict(),
@@ -37,10 +41,10 @@ def save_checkpoint(
         "numpy_rng": _plain(np_rng.bit_generator.state),
         "config": _plain(config),
         "extra": _plain(extra or {}),
+        **{k: {n: t.detach().cpu() for n, t in v.items()} for k, v in (tensors or {}).items()},
     }
-    tmp = f"{path}.tmp"
-    torch.save(ck, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:  # a unique temporary name, fsync, rename: concurrent writers never clash
+        torch.save(ck, tmp)
 
 
 def load_checkpoint(path: str) -> dict[str, Any]:
@@ -54,7 +58,30 @@ def load_checkpoint(path: str) -> dict[str, Any]:
     if not isinstance(ck["model"], dict):
         raise CheckpointError(str(path), "not a training checkpoint: model must be a state dict")
     check_weights(str(path), ck["model"])
+    _check_state(str(path), ck)
     return ck
+
+
+def _check_state(path: str, ck: dict[str, Any]) -> None:
+    """The policy config builds a policy and both RNG states restore (on scratch generators), so resuming
+    cannot fail half-way; else :class:`CheckpointError` naming the entry."""
+    try:
+        DualGraphPolicy(PolicyConfig(**ck["policy_config"]))
+    except Exception as e:  # noqa: BLE001  (any constructor failure is a bad config)
+        raise CheckpointError(
+            path, f"policy_config does not build a policy ({type(e).__name__}: {e})"
+        ) from None
+    try:
+        torch.Generator().set_state(ck["torch_rng"])
+    except Exception as e:  # noqa: BLE001
+        raise CheckpointError(
+            path, f"torch_rng is not a torch generator state ({type(e).__name__})"
+        ) from None
+    for key in ("numpy_rng", *(("ppo_seed_rng",) if ck.get("ppo_seed_rng") is not None else ())):
+        try:
+            np.random.default_rng().bit_generator.state = ck[key]
+        except Exception as e:  # noqa: BLE001
+            raise CheckpointError(path, f"{key} is not a numpy PCG64 state ({type(e).__name__})") from None
 
 
 def restore(

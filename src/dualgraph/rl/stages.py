@@ -94,6 +94,10 @@ def make_plain_envs(n_envs: int, env_kwargs: dict[str, Any]) -> _EnvList:
     return _EnvList(gym.make("dualgraph/UAVTaskAllocation-v0", **kw).unwrapped for _ in range(n_envs))
 
 
+def _copy_state(policy: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in policy.state_dict().items()}
+
+
 class Trainer:
     """Runs the stages in order, logging through ``log(tag, value, step)`` and checkpointing to
     ``out_dir/checkpoint.pt``; ``resume`` continues from a checkpoint (finished stages are skipped)."""
@@ -115,6 +119,8 @@ class Trainer:
         self.done_stages: list[str] = []
         self.updates_done: dict[str, int] = {}
         self.step = 0
+        # stage 3's model selection so far (its best weights and scores), checkpointed for an exact resume
+        self._best: tuple[float, dict | None, str, list] = (-np.inf, None, "-", [])
         opt_state = None
         if resume:
             ck = load_checkpoint(resume)
@@ -122,6 +128,10 @@ class Trainer:
             self.done_stages = list(ck["extra"].get("done_stages", []))
             self.updates_done = {k: int(v) for k, v in ck["extra"].get("updates_done", {}).items()}
             self.step = int(ck["step"])
+            sel = ck["extra"].get("selection")
+            if sel is not None:
+                best = ck.get("best_model")
+                self._best = (float(sel["score"]), best, str(sel["at"]), [tuple(x) for x in sel["scores"]])
         else:
             self.policy = DualGraphPolicy(policy_cfg)
         self.device = resolve_device(train.device)
@@ -133,10 +143,24 @@ class Trainer:
         self.ppo = PPO(self.policy, self.envs, ppo_cfg, self.gen)
         if opt_state is not None:
             self.ppo.optimizer.load_state_dict(opt_state)
-        # training scenarios come from env seeds in [0, TRAIN_SEED_LIMIT); test seeds start above it
-        self.ppo.reset(seed=int(self.np_rng.integers(TRAIN_SEED_LIMIT - ppo_cfg.n_envs)))
+        self._reseed()
         self.history: dict[str, list] = {s: [] for s in STAGES}
         self.selection: dict[str, Any] | None = None  # stage 3's model selection, once it ran (see rl())
+
+    def _reseed(self) -> None:
+        """Re-seed the envs (and the group collector's scenario seeds) from the trainer's numpy generator:
+        at the start and right after every checkpoint. The checkpoint holds that generator's state, so a
+        run resumed from it sees the same envs as the run that wrote it (an exact resume: env and rollout
+        state never cross a checkpoint). Training scenarios come from env seeds in
+        ``[0, TRAIN_SEED_LIMIT)``; test seeds start above it."""
+        self.ppo.reset(seed=int(self.np_rng.integers(TRAIN_SEED_LIMIT - self.ppo_cfg.n_envs)))
+        self.ppo.ep_return[:] = 0.0  # no episode is carried across a checkpoint
+
+    def checkpoint(self, stage: str) -> str:
+        """Save ``checkpoint.pt`` and re-seed the envs from the saved state (:meth:`_reseed`)."""
+        path = self.save(stage)
+        self._reseed()
+        return path
 
     @property
     def checkpoint_path(self) -> str:
@@ -157,7 +181,18 @@ class Trainer:
                 "policy": asdict(self.policy.config),
                 "ppo": asdict(self.ppo_cfg),
             },
-            extra={"done_stages": self.done_stages, "updates_done": self.updates_done},
+            extra={
+                "done_stages": self.done_stages,
+                "updates_done": self.updates_done,
+                "selection": None
+                if self._best[1] is None
+                else {
+                    "score": self._best[0],
+                    "at": self._best[2],
+                    "scores": [list(x) for x in self._best[3]],
+                },
+            },
+            tensors={"best_model": self._best[1]} if self._best[1] is not None else None,
         )
         return path
 
@@ -270,16 +305,12 @@ class Trainer:
         hist: list[dict] = []
         left = updates - self.updates_done.get(stage, 0)
         select = stage == "joint_rl" and self.tc.validate_seeds > 0
-        best = (-np.inf, None)
-        best_at = "-"
-        scores: list[tuple[str, float]] = []
-        if select and self.tc.select_initial and left > 0:
+        if select and self.tc.select_initial and left > 0 and self.updates_done.get(stage, 0) == 0:
             score = self.validate()
             self.log(f"{stage}/charts/validation_reward", score, self.step)
-            best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
-            best_at = f"the weights stage 3 started from (update {self.updates_done.get(stage, 0)})"
-            scores.append((best_at, score))
-            log.info("stage 3 model selection: %s, validation reward %.4f", best_at, score)
+            at = "the weights stage 3 started from (update 0)"
+            self._best = (score, _copy_state(self.policy), at, [(at, score)])
+            log.info("stage 3 model selection: %s, validation reward %.4f", at, score)
         while left > 0:
             chunk = min(left, self.tc.checkpoint_every)
             hist += self.ppo.train(
@@ -292,20 +323,22 @@ class Trainer:
                 score = self.validate()
                 self.log(f"{stage}/charts/validation_reward", score, self.step)
                 at = f"update {self.updates_done[stage]} of {updates} (step {self.step})"
-                scores.append((at, score))
                 log.info("stage 3 model selection: %s, validation reward %.4f", at, score)
-                if score > best[0]:
-                    best = (score, {k: v.clone() for k, v in self.policy.state_dict().items()})
-                    best_at = at
-            self.save(stage)
-        if select and best[1] is not None:
-            self.policy.load_state_dict(best[1])
-            self.log(f"{stage}/charts/selected_validation_reward", best[0], self.step)
-            self.selection = {"selected": best_at, "validation_reward": best[0], "candidates": scores}
+                best_score, best_w, best_at, scores = self._best
+                scores = [*scores, (at, score)]
+                if score > best_score:
+                    best_score, best_w, best_at = score, _copy_state(self.policy), at
+                self._best = (best_score, best_w, best_at, scores)
+            self.checkpoint(stage)
+        best_score, best_w, best_at, scores = self._best
+        if select and best_w is not None:
+            self.policy.load_state_dict(best_w)
+            self.log(f"{stage}/charts/selected_validation_reward", best_score, self.step)
+            self.selection = {"selected": best_at, "validation_reward": best_score, "candidates": scores}
             log.info(
                 "stage 3 model selection kept %s (validation reward %.4f, best of %d)",
                 best_at,
-                best[0],
+                best_score,
                 len(scores),
             )
         bar.close()
@@ -328,7 +361,7 @@ class Trainer:
             else:
                 self.history[stage] = self.rl(stage, tc.joint_updates, tc.final_topology, tc.final_split)
             self.done_stages.append(stage)
-            self.save(stage)
+            self.checkpoint(stage)
         self._set_modes(tc.final_topology, tc.final_split)
         self.envs.close()
         return self.policy
