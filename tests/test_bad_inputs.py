@@ -208,7 +208,7 @@ def test_a_non_finite_result_is_an_error_naming_the_quantity(tmp_path, capsys):
     sd["params"]["R_min"] = FIELD_RANGES["R_min"][2]
     f = tmp_path / "extreme.json"
     f.write_text(json.dumps(sd))
-    code, out, err = run(["allocate", f, "--decide", "greedy"], capsys)
+    code, out, err = run(["allocate", f, "--method", "greedy"], capsys)
     assert_user_error(code, out, err, str(f), "min_power.", "not finite")
     with pytest.raises(CLIError, match=r"a\[1\]\.b: the result is not finite \(nan\)"):
         to_json({"a": [1.0, {"b": float("nan")}]})
@@ -465,7 +465,7 @@ def test_committed_fixtures_hold_no_unknown_keys():
 # ---------------------------------------------------------------------------------------------- newcomer
 def test_bare_scenario_says_how_to_make_a_case_and_emit_case_round_trips(tmp_path, capsys, scen_file):
     code, out, err = run(["allocate", scen_file], capsys)
-    assert_user_error(code, out, err, str(scen_file), "--decide NAME", "--emit-case")
+    assert_user_error(code, out, err, str(scen_file), "--method NAME", "--emit-case")
     code, out, err = run(["solve", scen_file, "--method", "heft"], capsys)
     assert code == 0, err
     solved = json.loads(out)
@@ -478,11 +478,11 @@ def test_bare_scenario_says_how_to_make_a_case_and_emit_case_round_trips(tmp_pat
     code, out, err = run(["simulate", f], capsys)
     assert code == 0, err
     assert json.loads(out)["outcome"] == solved["outcome"]
-    code, out, err = run(["simulate", scen_file, "--decide", "heft"], capsys)
+    code, out, err = run(["simulate", scen_file, "--method", "heft"], capsys)
     assert code == 0, err
     decided = json.loads(out)
     assert decided["decision"] == solved["decision"] and decided["outcome"] == solved["outcome"]
-    code, out, err = run(["allocate", scen_file, "--decide", "heft"], capsys)
+    code, out, err = run(["allocate", scen_file, "--method", "heft"], capsys)
     assert code == 0 and json.loads(out)["rates"] == solved["rates"]
 
 

@@ -3,6 +3,10 @@
 
 Output is strict JSON on stdout. Bad input (arguments, files, fields, results that overflow a float) exits
 with code 2 and one line on stderr naming the field or file and the reason.
+
+Names are the same in every subcommand: ``--allocator`` is the power / bandwidth allocator (kkt, exact,
+sca) and ``--method`` the decision method (a baseline, or ``policy`` in ``solve``). A removed spelling
+(``--decide``; ``--method kkt`` for the allocator) is an error that gives the new one.
 """
 
 from __future__ import annotations
@@ -41,6 +45,52 @@ def positive_int(text: str) -> int:
     return value
 
 
+def bounded_int(lo: int, hi: int) -> Callable[[str], int]:
+    """argparse type: an integer in ``lo..hi``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer in {lo}..{hi}, got {text!r}") from None
+        if not lo <= value <= hi:
+            shown = str(value) if len(str(value)) <= 30 else f"an integer of {len(str(value))} digits"
+            raise argparse.ArgumentTypeError(f"must be an integer in {lo}..{hi}, got {shown}")
+        return value
+
+    return parse
+
+
+ALLOCATORS = ("kkt", "exact", "sca")
+
+
+def method_name(names: Sequence[str]) -> Callable[[str], str]:
+    """argparse type of ``--method``: a decision method of ``names``; an allocator name (the old meaning of
+    ``--method`` in ``allocate``) says to use ``--allocator``."""
+
+    def parse(text: str) -> str:
+        if text in ALLOCATORS:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is an allocator: use --allocator {text} (--method is the decision method)"
+            )
+        if text not in names:
+            raise argparse.ArgumentTypeError(f"must be one of {', '.join(names)}, got {text!r}")
+        return text
+
+    return parse
+
+
+class _Renamed(argparse.Action):
+    """A removed flag: using it is a one-line error naming its new spelling."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kwargs):
+        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kwargs)
+        self.new = new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        raise CLIError(f"{option_string}: was renamed; use {self.new}")
+
+
 def _check_common(args: argparse.Namespace) -> None:
     """Pure argument checks shared by the subcommands (e.g. a ``--timeout`` must be finite and > 0)."""
     timeout = getattr(args, "timeout", None)
@@ -57,7 +107,7 @@ def _prefixed(prefix: str, fn: Callable[[], Any]) -> Any:
 
 def _case_hint(path: str) -> str:
     return (
-        f"pass --decide NAME (a method such as greedy or heft) to decide it first, or make a case file with "
+        f"pass --method NAME (a method such as greedy or heft) to decide it first, or make a case file with "
         f"`dualgraph solve {path} --emit-case > case.json`"
     )
 
@@ -95,7 +145,7 @@ def _case(raw: Any, path: str, decide: str | None) -> tuple[Scenario, Decision, 
     sc = _prefixed("scenario", lambda: Scenario.from_dict(raw["scenario"]))
     if decide is not None:
         if raw.get("decision") is not None or raw.get("rates") is not None:
-            raise ValidationError("--decide", f"{path} already holds a decision or rates: drop --decide")
+            raise ValidationError("--method", f"{path} already holds a decision or rates: drop --method")
         return sc, _decide(sc, decide, path), None
     dec = _prefixed("decision", lambda: Decision.from_dict(raw["decision"], sc))
     rates = None
@@ -116,7 +166,7 @@ def _decide(sc: Scenario, name: str, path: str) -> Decision:
     except ValidationError:
         raise
     except ValueError as e:  # e.g. the oracle refuses M > 6
-        raise ValidationError(path, f"--decide {name}: {e}") from None
+        raise ValidationError(path, f"--method {name}: {e}") from None
 
 
 def _cmd_scenario(args: argparse.Namespace) -> dict:
@@ -136,17 +186,17 @@ def _cmd_scenario(args: argparse.Namespace) -> dict:
 def _cmd_allocate(args: argparse.Namespace) -> dict:
     from dualgraph.physics.allocation import allocate
 
-    sc, dec, _ = load_case(args.case, args.decide)
-    out = allocate(sc, dec, method=args.method).to_dict()
-    return {"decision": dec.to_dict(), **out} if args.decide else out
+    sc, dec, _ = load_case(args.case, args.method)
+    out = allocate(sc, dec, method=args.allocator).to_dict()
+    return {"decision": dec.to_dict(), **out} if args.method else out
 
 
 def _cmd_simulate(args: argparse.Namespace) -> dict:
     from dualgraph.physics.allocation import allocate
     from dualgraph.physics.timeline.simulate import rates_to_list, simulate
 
-    sc, dec, rates = load_case(args.case, args.decide)
-    out: dict[str, Any] = {"decision": dec.to_dict()} if args.decide else {}
+    sc, dec, rates = load_case(args.case, args.method)
+    out: dict[str, Any] = {"decision": dec.to_dict()} if args.method else {}
     if rates is None:
         alloc = allocate(sc, dec, method=args.allocator)
         rates = alloc.rates
@@ -176,22 +226,24 @@ def build_parser() -> argparse.ArgumentParser:
     from dualgraph.app.solve import add_solve_parser
     from dualgraph.baselines import METHOD_NAMES
 
-    decide_help = (
-        "a method (%(choices)s) deciding a bare scenario file once at t = 0 first; without it the file "
-        "must be a case (make one with `solve SCENARIO --emit-case`)"
+    method_help = (
+        f"a decision method ({', '.join(METHOD_NAMES)}) deciding a bare scenario file once at t = 0 first; "
+        "without it the file must be a case (make one with `solve SCENARIO --emit-case`)"
     )
     a = sub.add_parser(
-        "allocate", help="allocate power and bandwidth for a case file (or --decide a scenario)"
+        "allocate", help="allocate power and bandwidth for a case file (or --method NAME a scenario)"
     )
-    a.add_argument("case", help="case JSON {scenario, decision, rates?}, or a scenario with --decide")
-    a.add_argument("--method", choices=("kkt", "exact", "sca"), default="kkt", help="the allocator")
-    a.add_argument("--decide", choices=METHOD_NAMES, metavar="NAME", help=decide_help)
+    a.add_argument("case", help="case JSON {scenario, decision, rates?}, or a scenario with --method")
+    a.add_argument("--allocator", choices=ALLOCATORS, default="kkt", help="the allocator (default kkt)")
+    a.add_argument("--method", type=method_name(METHOD_NAMES), metavar="NAME", help=method_help)
+    a.add_argument("--decide", action=_Renamed, new="--method NAME")
     a.set_defaults(func=_cmd_allocate)
     m = sub.add_parser("simulate", help="simulate a case file (allocates first if it has no rates)")
-    m.add_argument("case", help="case JSON {scenario, decision, rates?}, or a scenario with --decide")
-    m.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
+    m.add_argument("case", help="case JSON {scenario, decision, rates?}, or a scenario with --method")
+    m.add_argument("--allocator", choices=ALLOCATORS, default="kkt", help="the allocator (default kkt)")
     m.add_argument("--flight-model", choices=("constant", "trapezoid"), default="constant")
-    m.add_argument("--decide", choices=METHOD_NAMES, metavar="NAME", help=decide_help)
+    m.add_argument("--method", type=method_name(METHOD_NAMES), metavar="NAME", help=method_help)
+    m.add_argument("--decide", action=_Renamed, new="--method NAME")
     m.set_defaults(func=_cmd_simulate)
 
     add_solve_parser(sub)

@@ -1,5 +1,11 @@
 """``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome), or with
-``--emit-case`` one case file line (scenario, decision, rates) for ``allocate`` / ``simulate``."""
+``--emit-case`` one case file line (scenario, decision, rates) for ``allocate`` / ``simulate``.
+
+Flags that do not apply to the chosen method are an error naming it: ``--checkpoint``, ``--k``,
+``--selector``, ``--plan`` and ``--device`` are the policy's, ``--jobs`` the oracles', ``--seed`` the random
+method's and the policy's. Caps: ``--k`` <= :data:`~dualgraph.experiments.configs.MAX_K`, ``--jobs`` <=
+:func:`~dualgraph.experiments.configs.max_jobs`, ``0 <= --seed <=``
+:data:`~dualgraph.experiments.configs.MAX_SEED`."""
 
 from __future__ import annotations
 
@@ -9,7 +15,31 @@ from typing import Any
 from dualgraph.app.output import to_json
 from dualgraph.baselines import METHOD_NAMES, Method, make_method
 from dualgraph.evaluation import solve_files
+from dualgraph.experiments.configs import MAX_K, MAX_SEED, max_jobs
 from dualgraph.physics.errors import ValidationError
+
+POLICY_FLAGS = ("checkpoint", "k", "selector", "plan", "device")  # only --method policy reads them
+JOBS_METHODS = ("oracle", "oracle_greedy")
+SEED_METHODS = ("random", "policy")
+DEFAULTS = {"k": 1, "selector": "predictor", "plan": "auto", "device": "cpu", "jobs": 1, "seed": 0}
+
+
+def check_flags(args: argparse.Namespace) -> None:
+    """A flag given for a method that does not read it is an error naming the method; then the unset
+    flags take their defaults (:data:`DEFAULTS`)."""
+    name = args.method
+    given = {k for k in (*POLICY_FLAGS, "jobs", "seed") if getattr(args, k, None) is not None}
+    for k in sorted(given):
+        flag = f"--{k}"
+        if k in POLICY_FLAGS and name != "policy":
+            raise ValidationError(flag, f"does not apply to --method {name} (only to --method policy)")
+        if k == "jobs" and name not in JOBS_METHODS:
+            raise ValidationError(flag, f"does not apply to --method {name} (only to the oracles)")
+        if k == "seed" and name not in SEED_METHODS:
+            raise ValidationError(flag, f"does not apply to --method {name} (a deterministic method)")
+    for k, v in DEFAULTS.items():
+        if getattr(args, k, None) is None:
+            setattr(args, k, v)
 
 
 def _policy(args: argparse.Namespace) -> Method:
@@ -35,6 +65,7 @@ def _policy(args: argparse.Namespace) -> Method:
 
 
 def _cmd_solve(args: argparse.Namespace) -> None:
+    check_flags(args)
     if args.emit_case and args.replan:
         raise ValidationError("--emit-case", "a case holds one decision at t = 0: drop --replan")
     if args.method == "policy":
@@ -68,7 +99,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
 
 def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``solve FILE... --method NAME``: one JSON line per scenario file (decision, rates, outcome)."""
-    from dualgraph.app.cli import positive_int
+    from dualgraph.app.cli import bounded_int, method_name
 
     p = subparsers.add_parser(
         "solve",
@@ -80,25 +111,35 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--emit-case prints case files for `allocate` / `simulate` instead.",
     )
     p.add_argument("files", nargs="+", metavar="FILE", help="scenario JSON (§9), or a case file holding one")
-    p.add_argument("--method", choices=(*METHOD_NAMES, "policy"), default="greedy")
+    p.add_argument(
+        "--method",
+        type=method_name((*METHOD_NAMES, "policy")),
+        default="greedy",
+        metavar="NAME",
+        help=f"the decision method: {', '.join((*METHOD_NAMES, 'policy'))} (default greedy)",
+    )
     p.add_argument("--checkpoint", help="trained policy checkpoint (with --method policy)")
     p.add_argument(
         "--k",
-        type=positive_int,
-        default=1,
-        help="candidates of the policy (>= 1): 1 = its greedy decision alone; K > 1 = greedy + K - 1 samples",
+        type=bounded_int(1, MAX_K),
+        default=None,
+        help=f"candidates of the policy (1..{MAX_K}): 1 = its greedy decision alone (default); K > 1 = "
+        "greedy + K - 1 samples",
     )
     p.add_argument(
         "--selector",
         choices=("predictor", "simulator"),
-        default="predictor",
-        help="how the policy picks among K candidates: its predictor (the paper) or by simulating each",
+        default=None,
+        help="how the policy picks among K candidates: its predictor (the paper, default) or by simulating "
+        "each",
     )
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="cpu", help="device of the policy")
+    p.add_argument(
+        "--device", choices=("auto", "cpu", "cuda"), default=None, help="device of the policy (cpu)"
+    )
     p.add_argument(
         "--plan",
         choices=("auto", "epoch", "rollout", "search", "search_heft"),
-        default="auto",
+        default=None,
         help="the policy's decision: 'epoch' = this epoch's (the paper); 'rollout' = the better (simulated) "
         "of it and the policy's own episode played forward and compiled into one decision; 'auto' "
         "(default) = rollout for the one decision at t = 0, epoch with --replan; 'search' / 'search_heft' = "
@@ -117,7 +158,17 @@ def add_solve_parser(subparsers: Any) -> argparse.ArgumentParser:
         "`allocate` / `simulate`, instead of the result line",
     )
     p.add_argument("--allocator", choices=("kkt", "exact", "sca"), default="kkt")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random method and the policy's sampling")
-    p.add_argument("--jobs", type=positive_int, default=1, help="worker processes of the oracle (>= 1)")
+    p.add_argument(
+        "--seed",
+        type=bounded_int(0, MAX_SEED),
+        default=None,
+        help=f"seed of the random method and the policy's sampling (0..{MAX_SEED}, default 0)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=bounded_int(1, max_jobs()),
+        default=None,
+        help=f"worker processes of the oracles (1..{max_jobs()}: at most 4 per CPU core and 64; default 1)",
+    )
     p.set_defaults(func=_cmd_solve)
     return p
