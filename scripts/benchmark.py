@@ -28,6 +28,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate, to_absolute_path
 from omegaconf import DictConfig, OmegaConf
 
+from dualgraph.experiments.configs import fail
+
 
 def quiet_schema_warning() -> None:
     """configs/hydra/launcher/*.yaml override the launcher plugins' configs of the same name on purpose; Hydra
@@ -52,12 +54,12 @@ def recipe_changes(name: str, budget: str) -> DictConfig:
     path, budget_path = CONFIGS / "recipe" / f"{name}.yaml", CONFIGS / "train" / f"{budget}.yaml"
     for p in (path, budget_path):
         if not p.is_file():
-            raise SystemExit(
+            fail(
                 f"variants: recipe {name!r} with budget {budget!r} needs {p.relative_to(CONFIGS.parent)}"
             )
     r = OmegaConf.load(path)
     if "defaults" in r:
-        raise SystemExit(f"variants: recipe {name!r} has a defaults list; use it as the experiment's recipe")
+        fail(f"variants: recipe {name!r} has a defaults list; use it as the experiment's recipe")
     train = OmegaConf.merge(OmegaConf.load(budget_path), r.get("train", {}))
     return OmegaConf.create(
         {"model": r.get("model", {}), "algo": r.get("algo", {}), "train": train, "recipe_name": name}
@@ -195,7 +197,7 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
 def preflight(cfg: DictConfig, variant) -> None:
     """Check the job's whole configuration (the variant's, as it will train) before any work."""
     from dualgraph.baselines import METHOD_NAMES
-    from dualgraph.experiments.configs import check_benchmark_script, fail
+    from dualgraph.experiments.configs import check_benchmark_script
     from dualgraph.physics.errors import ValidationError
 
     try:
@@ -227,7 +229,7 @@ def main(cfg: DictConfig) -> None:
     quiet_schema_warning()
     if "bench" not in cfg or OmegaConf.is_missing(cfg.bench, "name"):
         names = sorted(p.stem for p in (Path(__file__).parents[1] / "configs" / "experiment").glob("*.yaml"))
-        raise SystemExit(f"choose an experiment: experiment=<{'|'.join(n for n in names if n != 'base')}>")
+        fail(f"choose an experiment: experiment=<{'|'.join(n for n in names if n != 'base')}>")
     results = Path(to_absolute_path(cfg.results_dir))
     exp_dir = results / cfg.bench.name
     if cfg.aggregate:
@@ -235,7 +237,7 @@ def main(cfg: DictConfig) -> None:
             print(f"wrote {name}: {path}")
         return
     if cfg.variant not in cfg.variants:
-        raise SystemExit(f"variant={cfg.variant}: not in experiment {cfg.bench.name} ({list(cfg.variants)})")
+        fail(f"variant: {cfg.variant!r} is not in experiment {cfg.bench.name} ({list(cfg.variants)})")
     variant = Variant.from_dict(cfg.variant, plain(cfg.variants[cfg.variant]))
     preflight(cfg, variant)
     job = job_name(variant.name, cfg.seed)
@@ -260,7 +262,7 @@ def main(cfg: DictConfig) -> None:
     elif variant.learned or variant.methods:
         info = run_evaluation(cfg, variant, out, Path(to_absolute_path(cfg.models_dir)))
     else:
-        raise SystemExit(f"variants.{variant.name}: needs learned: true or a list of methods")
+        fail(f"variants.{variant.name}: needs learned: true or a list of methods")
     hc = HydraConfig.get()
     write_metadata(
         out,

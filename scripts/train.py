@@ -53,6 +53,12 @@ def preflight(cfg: DictConfig) -> None:
         check_train_script(plain)
     except ValidationError as exc:
         fail(str(exc))
+    from dualgraph.nn.policy import resolve_device
+
+    try:
+        resolve_device(cfg.get("device", "cpu"))
+    except ValueError as exc:  # e.g. cuda without a GPU
+        fail(str(exc))
     if cfg.resume is not None:
         from dualgraph.rl.checkpoint import load_checkpoint
 

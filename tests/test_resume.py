@@ -20,7 +20,7 @@ from dualgraph.nn.policy import PolicyConfig
 from dualgraph.physics.errors import ValidationError
 from dualgraph.rl.checkpoint import CheckpointError, load_checkpoint
 from dualgraph.rl.ppo import PPOConfig
-from dualgraph.rl.stages import Trainer, TrainConfig
+from dualgraph.rl.stages import TrainConfig, Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
 

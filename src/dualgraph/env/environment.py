@@ -128,6 +128,10 @@ class UAVTaskAllocationEnv(gymnasium.Env):
             )
         if scenario_order not in ("sample", "cycle"):
             raise ValueError(f"scenario_order: must be 'sample' or 'cycle', got {scenario_order!r}")
+        if allocator not in ("kkt", "exact", "sca"):
+            raise ValueError(f"allocator: must be one of kkt, exact, sca, got {allocator!r}")
+        if flight_model not in ("constant", "trapezoid"):
+            raise ValueError(f"flight_model: must be constant or trapezoid, got {flight_model!r}")
         self.render_mode = render_mode
         self.predictor_labels = bool(predictor_labels)
         self.reconfigure, self.allocator, self.flight_model = bool(reconfigure), allocator, flight_model
@@ -148,8 +152,8 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         else:
             self._task_range = _int_range(n_tasks, "n_tasks")
             self._complexity = _float_range(complexity, "complexity")
-            if n_uavs < 1:
-                raise ValueError(f"n_uavs: must be >= 1, got {n_uavs}")
+            if isinstance(n_uavs, (bool, np.bool_)) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
+                raise ValueError(f"n_uavs: must be an integer >= 1, got {n_uavs!r}")
             self.n_uavs, self.config = int(n_uavs), config or ScenarioConfig()
             m_hi, n_hi = self._task_range[1], self.n_uavs
         self.max_tasks = int(max_tasks) if max_tasks is not None else m_hi
@@ -377,6 +381,11 @@ def _finite(v: float, name: str) -> float:
 
 
 def _int_range(v: int | Sequence[int], name: str) -> tuple[int, int]:
+    if not np.isscalar(v) and len(v) != 2:
+        raise ValueError(f"{name}: must be an integer or a [low, high] pair, got {v!r}")
+    vals = (v,) if np.isscalar(v) else tuple(v)
+    if any(isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) for x in vals):
+        raise ValueError(f"{name}: must hold integers, got {v!r}")
     lo, hi = (int(v), int(v)) if np.isscalar(v) else (int(v[0]), int(v[1]))
     if not 1 <= lo <= hi:
         raise ValueError(f"{name}: need 1 <= lo <= hi, got {v!r}")
@@ -384,6 +393,8 @@ def _int_range(v: int | Sequence[int], name: str) -> tuple[int, int]:
 
 
 def _float_range(v: float | Sequence[float], name: str) -> tuple[float, float]:
+    if not np.isscalar(v) and len(v) != 2:
+        raise ValueError(f"{name}: must be a number or a [low, high] pair, got {v!r}")
     lo, hi = (float(v), float(v)) if np.isscalar(v) else (float(v[0]), float(v[1]))
     if not 0.0 <= lo <= hi <= 1.0:
         raise ValueError(f"{name}: need 0 <= lo <= hi <= 1, got {v!r}")
