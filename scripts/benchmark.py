@@ -54,9 +54,7 @@ def recipe_changes(name: str, budget: str) -> DictConfig:
     path, budget_path = CONFIGS / "recipe" / f"{name}.yaml", CONFIGS / "train" / f"{budget}.yaml"
     for p in (path, budget_path):
         if not p.is_file():
-            fail(
-                f"variants: recipe {name!r} with budget {budget!r} needs {p.relative_to(CONFIGS.parent)}"
-            )
+            fail(f"variants: recipe {name!r} with budget {budget!r} needs {p.relative_to(CONFIGS.parent)}")
     r = OmegaConf.load(path)
     if "defaults" in r:
         fail(f"variants: recipe {name!r} has a defaults list; use it as the experiment's recipe")

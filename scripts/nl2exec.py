@@ -47,10 +47,14 @@ def main(cfg: DictConfig) -> None:
     except Exception as e:  # an interpolation that does not resolve
         fail(f"config: {e}")
     check_application(plain)
-    if cfg.checkpoint is not None:
+    if cfg.checkpoint is not None:  # a bad file: one line naming it, before any work
         from dualgraph.nn.method import load_policy
+        from dualgraph.physics.errors import ValidationError
 
-        load_policy(cfg.checkpoint)  # a bad file: one line naming it, before any work
+        try:
+            load_policy(cfg.checkpoint)
+        except ValidationError as e:
+            fail(f"checkpoint: {e}")
     client = None if cfg.llm.base_url is None else instantiate(cfg.llm)
     graph = text_to_graph(cfg.text, client)
     sc, dec, source, out = plan(graph, cfg.scenario, cfg.seed, cfg.method, cfg.checkpoint, cfg.allocator)

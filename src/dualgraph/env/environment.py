@@ -152,7 +152,11 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         else:
             self._task_range = _int_range(n_tasks, "n_tasks")
             self._complexity = _float_range(complexity, "complexity")
-            if isinstance(n_uavs, (bool, np.bool_)) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
+            if (
+                isinstance(n_uavs, (bool, np.bool_))
+                or not isinstance(n_uavs, (int, np.integer))
+                or n_uavs < 1
+            ):
                 raise ValueError(f"n_uavs: must be an integer >= 1, got {n_uavs!r}")
             self.n_uavs, self.config = int(n_uavs), config or ScenarioConfig()
             m_hi, n_hi = self._task_range[1], self.n_uavs
