@@ -36,7 +36,7 @@ class Case:
     script: str
     args: tuple[str, ...]
     key: str
-    timeout: float = 60.0
+    timeout: float = 180.0  # generous: a loaded machine; a hang (the old sim.hz=1e9) is unbounded
     fast: bool = False  # also in the default (fast) test run
 
     @property
@@ -44,7 +44,7 @@ class Case:
         return f"{self.script}:{' '.join(self.args)}"[:90]
 
 
-def _c(script: str, key: str, *args: str, timeout: float = 60.0, fast: bool = False) -> Case:
+def _c(script: str, key: str, *args: str, timeout: float = 180.0, fast: bool = False) -> Case:
     return Case(script, args, key, timeout, fast)
 
 
@@ -67,7 +67,7 @@ BENCH_BASE = (
 TRAIN = [
     _c("train", "train.checkpoint_every", "train.checkpoint_every=0", fast=True),
     _c("train", "train.checkpoint_every", "train.checkpoint_every=-1"),
-    _c("train", "train.pretrain_rollouts", "train.pretrain_rollouts=-1", fast=True),
+    _c("train", "train.pretrain_rollouts", "train.pretrain_rollouts=-1"),
     _c("train", "train.pretrain_epochs", "train.pretrain_epochs=-1"),
     _c("train", "train.pretrain_lr", "train.pretrain_lr=nan"),
     _c("train", "train.pretrain_lr", "train.pretrain_lr=-1"),
@@ -75,12 +75,12 @@ TRAIN = [
     _c("train", "train.imitation_jobs", "train.imitation_jobs=100000"),
     _c("train", "train.imitation_episodes", "train.imitation_episodes=-1"),
     _c("train", "train.imitation_labels", "train.imitation_labels=foo"),
-    _c("train", "train.joint_updates", "train.joint_updates=-5", fast=True),
+    _c("train", "train.joint_updates", "train.joint_updates=-5"),
     _c("train", "train.assign_updates", "train.assign_updates=-1"),
-    _c("train", "train.validate_seeds", "train.validate_seeds=-1"),
+    _c("train", "train.validate_seeds", "+train.validate_seeds=-1"),
     _c("train", "train.assign_split", "train.assign_split=foo"),
     _c("train", "train.foo", "+train.foo=1"),
-    _c("train", "env.n_uavs", "env.n_uavs=0", fast=True),
+    _c("train", "env.n_uavs", "env.n_uavs=0"),
     _c("train", "env.n_uavs", "env.n_uavs=2.5"),
     _c("train", "env.n_uavs", "env.n_uavs=100000"),
     _c("train", "env.n_tasks", "env.n_tasks=[1]"),
@@ -88,18 +88,18 @@ TRAIN = [
     _c("train", "env.n_tasks", "env.n_tasks=0"),
     _c("train", "env.complexity", "env.complexity=2"),
     _c("train", "env.complexity", "env.complexity=nan"),
-    _c("train", "env.omega2", "env.omega2=nan", fast=True),
+    _c("train", "env.omega2", "env.omega2=nan"),
     _c("train", "env.omega1", "env.omega1=inf"),
     _c("train", "env.allocator", "env.allocator=foo"),
     _c("train", "env.foo", "+env.foo=1"),
-    _c("train", "seed", "seed=-1", fast=True),
+    _c("train", "seed", "seed=-1"),
     _c("train", "seed", f"seed={BIG}"),
-    _c("train", "split", "split=foo", fast=True),
+    _c("train", "split", "split=foo"),
     _c("train", "topology", "topology=foo"),
     _c("train", "device", "device=tpu"),
     _c("train", "torch_threads", "torch_threads=0"),
     _c("train", "eval.baselines", "eval.baselines=[foo]", fast=True),
-    _c("train", "eval.n_seeds", "eval.n_seeds=0", fast=True),
+    _c("train", "eval.n_seeds", "eval.n_seeds=0"),
     _c("train", "eval.n_tasks", "eval.n_tasks=[0]"),
     _c("train", "eval.n_tasks", "eval.n_tasks=[]"),
     _c("train", "eval.complexity", "eval.complexity=[1.5]"),
@@ -123,15 +123,15 @@ TRAIN = [
     _c("train", "resume", "resume={tmp}/bad_config.pt", fast=True),
     _c("train", "resume", "resume={tmp}/bad_torch_rng.pt"),
     _c("train", "resume", "resume={tmp}/bad_numpy_rng.pt"),
-    _c("train", "save_to", "save_to={tmp}/afile/sub", fast=True),
-    _c("train", "save_to", "save_to={tmp}/shipped", fast=True),
+    _c("train", "save_to", "save_to={tmp}/afile/sub"),
+    _c("train", "save_to", "save_to={tmp}/shipped"),
     _c("train", "save_name", "save_name=a/b", "save_to={tmp}/out"),
 ]
 SIM3D = [
-    _c("sim3d", "graph", "graph={tmp}/missing.json", fast=True),
+    _c("sim3d", "graph", "graph={tmp}/missing.json"),
     _c("sim3d", "graph", "graph={tmp}/garbage.bin"),
     _c("sim3d", "graph", "graph={tmp}/bad_graph.json"),
-    _c("sim3d", "checkpoint", "checkpoint={tmp}/garbage.bin", fast=True),
+    _c("sim3d", "checkpoint", "checkpoint={tmp}/garbage.bin"),
     _c("sim3d", "checkpoint", "checkpoint={tmp}/missing.pt"),
     _c("sim3d", "text", "quick=false", "text=''"),
     _c("sim3d", "text", "quick=false", "text=nonsense"),
@@ -139,13 +139,13 @@ SIM3D = [
     _c("sim3d", "control.dt", "control.dt=0"),
     _c("sim3d", "control.dt", "control.dt=-1"),
     _c("sim3d", "control.kp", "control.kp=nan"),
-    _c("sim3d", "control.d_min", "control.d_min=-1", fast=True),
+    _c("sim3d", "control.d_min", "control.d_min=-1"),
     _c("sim3d", "control.sensing_range", "control.sensing_range=0"),
     _c("sim3d", "control.foo", "+control.foo=1"),
     _c("sim3d", "sim.hz", "sim.hz=1e9", fast=True),
     _c("sim3d", "sim.hz", "sim.hz=0"),
     _c("sim3d", "sim.hz", "sim.hz=nan"),
-    _c("sim3d", "sim.t_max", "sim.t_max=-1", fast=True),
+    _c("sim3d", "sim.t_max", "sim.t_max=-1"),
     _c("sim3d", "sim.t_max", "sim.t_max=nan"),
     _c("sim3d", "sim.t_max", "sim.t_max=1e12"),
     _c("sim3d", "sim.cruise_altitude", "sim.cruise_altitude=-1"),
@@ -167,7 +167,7 @@ SIM3D = [
     _c("sim3d", "mode", "mode=foo"),
     _c("sim3d", "detector.min_red", "detector.min_red=-1"),
     _c("sim3d", "detector.ratio", "detector.ratio=nan"),
-    _c("sim3d", "foo", "+foo=1", fast=True),
+    _c("sim3d", "foo", "+foo=1"),
 ]
 NL2EXEC = [
     _c("nl2exec", "text", "text=''", fast=True),
@@ -185,14 +185,14 @@ NL2EXEC = [
 ]
 EVALUATE = [
     _c("evaluate", "--modes", "--out", "{tmp}/q.csv", "--modes", "greedy:²:predictor", fast=True),
-    _c("evaluate", "--modes", "--out", "{tmp}/q.csv", "--modes", "greedy:99999999999:simulator", fast=True),
+    _c("evaluate", "--modes", "--out", "{tmp}/q.csv", "--modes", "greedy:99999999999:simulator"),
     _c("evaluate", "--modes", "--out", "{tmp}/q.csv", "--modes", "greedy:0:predictor"),
     _c("evaluate", "--modes", "--out", "{tmp}/q.csv", "--modes", "foo:1:predictor"),
     _c("evaluate", "--seeds-per-cell", "--out", "{tmp}/q.csv", "--seeds-per-cell", "0"),
     _c("evaluate", "--seeds-per-cell", "--out", "{tmp}/q.csv", "--seeds-per-cell", "1000000"),
-    _c("evaluate", "--out", "--out", "{tmp}/afile/q.csv", fast=True),
+    _c("evaluate", "--out", "--out", "{tmp}/afile/q.csv"),
     _c("evaluate", "--out", "--out", "{tmp}/existing.csv"),
-    _c("evaluate", "--out", "--out", "{tmp}/x.txt", fast=True),
+    _c("evaluate", "--out", "--out", "{tmp}/x.txt"),
     _c("evaluate", "--checkpoint", "--out", "{tmp}/q.csv", "--checkpoint", "{tmp}/missing.pt"),
     _c("evaluate", "--checkpoint", "--out", "{tmp}/q.csv", "--checkpoint", "{tmp}/garbage.bin"),
     _c("evaluate", "--baselines", "--out", "{tmp}/q.csv", "--baselines", "foo"),
@@ -212,8 +212,8 @@ BENCHMARK = [
     _c("benchmark", "train.checkpoint_every", "variant=proposed", "train=quick", "train.checkpoint_every=0"),
 ]
 CLI = [
-    _c("cli", "--seed", "solve", "{tmp}/sc.json", "--method", "random", "--seed", "-1", fast=True),
-    _c("cli", "--seed", "solve", "{tmp}/sc.json", "--method", "random", "--seed", BIG, fast=True),
+    _c("cli", "--seed", "solve", "{tmp}/sc.json", "--method", "random", "--seed", "-1"),
+    _c("cli", "--seed", "solve", "{tmp}/sc.json", "--method", "random", "--seed", BIG),
     _c(
         "cli",
         "--k",
@@ -225,7 +225,6 @@ CLI = [
         "{ck}",
         "--k",
         "2000000",
-        timeout=60,
         fast=True,
     ),  # fmt: skip
     _c(
@@ -240,14 +239,14 @@ CLI = [
         "--k",
         "99999999999",
     ),  # fmt: skip
-    _c("cli", "--jobs", "solve", "{tmp}/sc.json", "--method", "oracle", "--jobs", "100000", fast=True),
+    _c("cli", "--jobs", "solve", "{tmp}/sc.json", "--method", "oracle", "--jobs", "100000"),
     _c("cli", "--plan", "solve", "{tmp}/sc.json", "--method", "heft", "--plan", "rollout", fast=True),
     _c("cli", "--k", "solve", "{tmp}/sc.json", "--method", "heft", "--k", "4"),
     _c("cli", "--selector", "solve", "{tmp}/sc.json", "--method", "heft", "--selector", "simulator"),
     _c("cli", "--checkpoint", "solve", "{tmp}/sc.json", "--method", "heft", "--checkpoint", "{ck}"),
     _c("cli", "--jobs", "solve", "{tmp}/sc.json", "--method", "heft", "--jobs", "2"),
     _c("cli", "--method", "simulate", "{tmp}/sc.json", "--decide", "heft", fast=True),
-    _c("cli", "--allocator", "allocate", "{tmp}/case.json", "--method", "kkt", fast=True),
+    _c("cli", "--allocator", "allocate", "{tmp}/case.json", "--method", "kkt"),
 ]
 CASES = TRAIN + SIM3D + NL2EXEC + EVALUATE + BENCHMARK + CLI
 

@@ -128,16 +128,21 @@ def _train(run_dir: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _result(run_dir: Path) -> tuple[dict, str]:
+def _result(run_dir: Path) -> tuple[dict, list[dict]]:
+    """Final weights and the evaluation's episodes without their wall-clock column (decision time)."""
+    import csv
+
     ck = torch.load(run_dir / "final.pt", weights_only=True)
-    table = (run_dir / "evaluation.txt").read_text().split("\n", 1)[1]  # without the wall time line
-    return ck["model"], table
+    with open(run_dir / "evaluation.csv", newline="") as fh:
+        rows = [{k: v for k, v in r.items() if not k.startswith("decision_time")} for r in csv.DictReader(fh)]
+    return ck["model"], rows
 
 
 @pytest.mark.slow
 def test_train_quick_killed_at_several_points_resumes_exactly(tmp_path):
     """``scripts/train.py train=quick`` killed (SIGKILL) once each checkpoint stage appears, then resumed
-    from its checkpoint: the same final weights and evaluation table as the uninterrupted run."""
+    from its checkpoint: the same final weights and evaluation episodes (makespan, completed tasks, reward;
+    not the measured decision time) as the uninterrupted run."""
     ref_dir = tmp_path / "ref"
     p = _train(ref_dir)
     assert p.wait(timeout=600) == 0, p.stderr.read()[-2000:]
@@ -162,4 +167,4 @@ def test_train_quick_killed_at_several_points_resumes_exactly(tmp_path):
         assert q.wait(timeout=600) == 0, q.stderr.read()[-2000:]
         w, table = _result(again)
         assert all(torch.equal(w[k], ref_w[k]) for k in ref_w), f"killed after {stage}: other weights"
-        assert table == ref_table, f"killed after {stage}"
+        assert table == ref_table and len(table) > 0, f"killed after {stage}"
