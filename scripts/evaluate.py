@@ -13,9 +13,9 @@ Output: every episode as CSV plus the printed table. By default both go into a n
 ``outputs/evaluate/<date>/<time>/`` (``quality.csv``, ``table.txt``); ``--out FILE.csv`` writes the CSV
 (and ``FILE.txt``) there instead, and refuses an existing file unless ``--overwrite`` is given, so the
 committed ``results/quality.csv`` is never replaced by accident. The script prints where it writes, first.
-Bad arguments (a missing or unloadable checkpoint, an unwritable ``--out``, ``--out`` not ending in
-``.csv``, K outside 1..1024, more than 10,000 seeds per cell) exit with code 2 and one line, before the
-evaluation. Several checkpoints get distinct row labels (their file stems, or their paths where two stems
+Bad arguments (a missing or unloadable checkpoint, an unwritable ``--out``, ``--out`` ending in ``.txt``
+(the table's name), K outside 1..1024, more than 10,000 seeds per cell) exit with code 2 and one line,
+before the evaluation. Several checkpoints get distinct row labels (their file stems, or their paths where two stems
 are equal); the files are written atomically.
 """
 
@@ -87,9 +87,11 @@ def output_paths(out: str | None, overwrite: bool) -> tuple[str, str]:
         return os.path.join(run, "quality.csv"), os.path.join(run, "table.txt")
     if os.path.isdir(out):
         raise UsageError(f"--out: {out}: is a directory (give a CSV file name)")
-    if not out.endswith(".csv"):
-        raise UsageError(f"--out: {out}: must end in .csv (the table goes next to it as .txt)")
     table = os.path.splitext(out)[0] + ".txt"
+    if os.path.abspath(table) == os.path.abspath(out):
+        raise UsageError(
+            f"--out: {out}: the table is written to FILE.txt, so the episodes file must not end in .txt"
+        )
     for path in (out, table):
         if os.path.exists(path) and not overwrite:
             raise UsageError(f"--out: {path} exists; pass --overwrite to replace it")

@@ -109,7 +109,7 @@ def test_checkpoints_with_the_same_stem_get_distinct_labels(tmp_path):
     }
     with pytest.raises(ev.UsageError, match="given twice"):
         ev.labels(["a/x.pt", "./a/x.pt"])
-    with pytest.raises(ev.UsageError, match=r"must end in \.csv"):
+    with pytest.raises(ev.UsageError, match=r"must not end in \.txt"):
         ev.output_paths(str(tmp_path / "x.txt"), overwrite=True)
 
 
