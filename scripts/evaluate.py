@@ -15,8 +15,8 @@ Output: every episode as CSV plus the printed table. By default both go into a n
 committed ``results/quality.csv`` is never replaced by accident. The script prints where it writes, first.
 Bad arguments (a missing or unloadable checkpoint, an unwritable ``--out``, ``--out`` ending in ``.txt``
 (the table's name), K outside 1..1024, more than 10,000 seeds per cell) exit with code 2 and one line,
-before the evaluation. Several checkpoints get distinct row labels (their file stems, or their paths where two stems
-are equal); the files are written atomically.
+before the evaluation. Several checkpoints get distinct row labels (their file stems, or their paths
+where two stems are equal); the files are written atomically.
 """
 
 from __future__ import annotations
