@@ -43,7 +43,8 @@ from dualgraph.baselines import make_method  # noqa: E402
 from dualgraph.baselines.oracle import STRONG_RULE, LocalSearch, Oracle  # noqa: E402
 from dualgraph.evaluation.seeds import scenario_for_seed  # noqa: E402
 from dualgraph.evaluation.stats import ci  # noqa: E402
-from dualgraph.nn.method import PolicyMethod, load_policy  # noqa: E402
+from dualgraph.nn.method import PolicyMethod  # noqa: E402
+from dualgraph.nn.policy import DualGraphPolicy  # noqa: E402
 from dualgraph.nn.search import learned_search  # noqa: E402
 from dualgraph.physics.objective import objective  # noqa: E402
 from dualgraph.physics.timeline import simulate  # noqa: E402
@@ -268,7 +269,7 @@ def main(argv=None) -> int:
         print(plot(Path(args.out) / "summary.csv", Path(args.figures)))
         return 0
     torch.set_num_threads(1)
-    policy = load_policy(args.checkpoint)
+    policy = DualGraphPolicy.from_checkpoint(args.checkpoint)
     rows: list[dict] = []
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -153,6 +153,10 @@ class UAVTaskAllocationEnv(gymnasium.Env):
             )
         if scenario_order not in ("sample", "cycle"):
             raise ValueError(f"scenario_order: must be 'sample' or 'cycle', got {scenario_order!r}")
+        if allocator not in ("kkt", "exact", "sca"):
+            raise ValueError(f"allocator: must be one of kkt, exact, sca, got {allocator!r}")
+        if flight_model not in ("constant", "trapezoid"):
+            raise ValueError(f"flight_model: must be constant or trapezoid, got {flight_model!r}")
         self.render_mode = render_mode
         self.predictor_labels = bool(predictor_labels)
         self.reconfigure, self.allocator, self.flight_model = bool(reconfigure), allocator, flight_model
@@ -173,8 +177,12 @@ class UAVTaskAllocationEnv(gymnasium.Env):
         else:
             self._task_range = _int_range(n_tasks, "n_tasks")
             self._complexity = _float_range(complexity, "complexity")
-            if n_uavs < 1:
-                raise ValueError(f"n_uavs: must be >= 1, got {n_uavs}")
+            if (
+                isinstance(n_uavs, (bool, np.bool_))
+                or not isinstance(n_uavs, (int, np.integer))
+                or n_uavs < 1
+            ):
+                raise ValueError(f"n_uavs: must be an integer >= 1, got {n_uavs!r}")
             self.n_uavs, self.config = int(n_uavs), config or ScenarioConfig()
             m_hi, n_hi = self._task_range[1], self.n_uavs
         self.max_tasks = int(max_tasks) if max_tasks is not None else m_hi
@@ -428,20 +436,23 @@ def _finite(v: float, name: str) -> float:
     return x
 
 
-def _pair(v: Any) -> tuple[Any, Any]:
-    """``(v, v)`` for a scalar, else the first two entries of ``v``."""
-    return (v, v) if np.isscalar(v) else (v[0], v[1])
-
-
 def _int_range(v: int | Sequence[int], name: str) -> tuple[int, int]:
-    lo, hi = (int(x) for x in _pair(v))
+    vals: tuple[Any, ...] = (v,) * 2 if np.isscalar(v) else tuple(v)  # type: ignore[arg-type]
+    if len(vals) != 2:
+        raise ValueError(f"{name}: must be an integer or a [low, high] pair, got {v!r}")
+    if any(isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)) for x in vals):
+        raise ValueError(f"{name}: must hold integers, got {v!r}")
+    lo, hi = int(vals[0]), int(vals[1])
     if not 1 <= lo <= hi:
         raise ValueError(f"{name}: need 1 <= lo <= hi, got {v!r}")
     return lo, hi
 
 
 def _float_range(v: float | Sequence[float], name: str) -> tuple[float, float]:
-    lo, hi = (float(x) for x in _pair(v))
+    vals: tuple[Any, ...] = (v,) * 2 if np.isscalar(v) else tuple(v)  # type: ignore[arg-type]
+    if len(vals) != 2:
+        raise ValueError(f"{name}: must be a number or a [low, high] pair, got {v!r}")
+    lo, hi = float(vals[0]), float(vals[1])
     if not 0.0 <= lo <= hi <= 1.0:
         raise ValueError(f"{name}: need 0 <= lo <= hi <= 1, got {v!r}")
     return lo, hi
