@@ -24,7 +24,7 @@ llm:
   timeout: 30.0
   max_retries: 2
 
-seed: 0                     # draws the UAVs (generator ranges of DESIGN.md §2)
+seed: 0                     # draws the UAVs (generator ranges of docs/design.md#scenario)
 scenario:
   n_uavs: 5
   formation: line           # random | line (take-off line along the bottom edge)

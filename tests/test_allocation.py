@@ -1,4 +1,5 @@
-"""Tests of the communication resource allocation (dualgraph.physics.allocation, DESIGN.md §3)."""
+"""Tests of the communication resource allocation (dualgraph.physics.allocation,
+docs/design.md#allocation)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Pinned rules of the ``kkt`` allocator (DESIGN.md §3): its fast paths converge, and the budget binds.
+"""Pinned rules of the ``kkt`` allocator (docs/design.md#allocation): its fast paths converge, and the budget
+binds.
 
 Each test states one rule with numbers and fails if that rule is changed in
 ``dualgraph.physics.allocation`` (the mutants of the mutation run, ``make mutation``).

@@ -1,4 +1,5 @@
-"""Tests of the gymnasium environment (DESIGN.md §5): API, determinism, epochs, reward, masking, vectors."""
+"""Tests of the gymnasium environment (docs/design.md#environment): API, determinism, epochs, reward,
+masking, vectors."""
 
 from __future__ import annotations
 
@@ -144,7 +145,8 @@ def _record_allocations(monkeypatch) -> list:
 
 
 def check_timeline_invariants(sc: Scenario, out, decisions, allocations, times) -> None:
-    """Invariants of DESIGN.md §4-§5 on a finished episode with per-epoch decisions / allocations / times."""
+    """Invariants of docs/design.md#timeline, docs/design.md#environment on a finished episode with per-epoch
+    decisions / allocations / times."""
     m_count = sc.n_tasks
     for p, m in sc.deps:  # precedence
         assert out.start[m] >= out.finish[p]

@@ -1,4 +1,5 @@
-"""Pinned rules of the objective, the scenario generator and the channel (DESIGN.md §2, §3, §6).
+"""Pinned rules of the objective, the scenario generator and the channel (docs/design.md#scenario,
+docs/design.md#allocation, docs/design.md#learning).
 
 Each test states one rule with hand-worked numbers and fails if that rule is changed in
 ``dualgraph.physics`` (the mutants of the mutation run, ``make mutation``).
@@ -43,7 +44,7 @@ def test_objective_counts_completed_tasks_not_their_weights():
 
 def test_reward_weights_defaults():
     """omega_1 = 1 per completed task, omega_2 = 0.05 per second of makespan, omega_3 = 2 per decision with
-    a disconnected retained graph (DESIGN.md §6)."""
+    a disconnected retained graph (docs/design.md#learning)."""
     assert DEFAULT_WEIGHTS.as_tuple() == (1.0, 0.05, 2.0)
 
 
@@ -71,7 +72,8 @@ def test_algebraic_connectivity_hand_worked(n, edges, lam2):
 
 
 def test_generator_defaults_are_the_papers_table():
-    """DESIGN.md §2: paper Table 1 ranges (area 100 m x 100 m, v_max 7-14 m/s, f 6-14 GHz, B_max 18-42 MHz,
+    """docs/design.md#scenario: paper Table 1 ranges (area 100 m x 100 m, v_max 7-14 m/s, f 6-14 GHz, B_max
+    18-42 MHz,
     P_max 0.65-1.65 W, L 5-16 Mbit, c 3-10, deadline 24-58 s, rho_sen 8, R_min 0.10, N0 0.018) and the
     project's defaults (radius 2-6 m, kappa 1, a_max 4, weight 1, beta0 1e4, alpha 2, d_LOS 150 m,
     range 60 m, 2 nearest neighbours)."""
@@ -244,7 +246,7 @@ def test_generator_draw_order_is_pinned():
 
 
 def test_generator_sizes_and_link_config():
-    """Defaults N = 5 UAVs, M = 6 tasks (DESIGN.md §2). The candidate links follow the config: with
+    """Defaults N = 5 UAVs, M = 6 tasks (docs/design.md#scenario). The candidate links follow the config: with
     ``comm_range`` 1000 m every pair of the 100 m area is a link; with range 0 and ``k_nearest`` 0 only the
     repairs remain (a spanning tree: N - 1 links). The channel uses the config's ``alpha`` and ``d_LOS``:
     ``g = beta0 d^-alpha``, ``rho_LOS = exp(-d / d_LOS)``."""
@@ -263,7 +265,8 @@ def test_generator_sizes_and_link_config():
 
 
 def test_candidate_links_defaults_and_range_boundary():
-    """Defaults: 60 m range, 2 nearest neighbours (DESIGN.md §2); a pair exactly 60 m apart is in range.
+    """Defaults: 60 m range, 2 nearest neighbours (docs/design.md#scenario); a pair exactly 60 m apart is in
+    range.
     UAVs at (0, 0), (60, 0), (30, 10) with k = 0: all three pairs are within 60 m (the 60 m one included).
     UAVs A (0, 0), B (60.5, 0), C (10, 1), D (50.5, 1): every pair but A-B (60.5 m) is within 60 m, and
     neither A nor B has the other among its 2 nearest (C, D at 10 and 50.5 m), so A-B is no link; a 61 m

@@ -1,4 +1,5 @@
-"""Pinned rules of the timeline (DESIGN.md §4, §5), each on a hand-worked instance at its boundary.
+"""Pinned rules of the timeline (docs/design.md#timeline, docs/design.md#environment), each on a hand-worked
+instance at its boundary.
 
 Every test here states one rule and the numbers it implies; each one fails if that rule is changed in
 ``dualgraph.physics.timeline`` (the mutants of the mutation run, ``make mutation``).
@@ -103,7 +104,8 @@ def test_task_finishing_exactly_at_its_deadline_is_on_time(deadline, on_time):
     assert out.weighted_success == (1.0 if on_time else 0)
 
 
-# ---------------------------------------------------------------- decision epochs (DESIGN.md §5)
+# ---------------------------------------------------------------- decision epochs
+# (docs/design.md#environment)
 
 
 def test_sensing_start_exactly_at_a_completion_is_still_decided_there():

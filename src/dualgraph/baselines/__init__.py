@@ -1,4 +1,5 @@
-"""Non-learning baselines (DESIGN.md §7): Greedy (paper), nearest distance, resource priority, random,
+"""Non-learning baselines (docs/design.md#baselines): Greedy (paper), nearest distance, resource priority,
+random,
 HEFT-style list scheduling, HEFT + local search and an exhaustive-assignment oracle. numpy only (no torch /
 gymnasium).
 

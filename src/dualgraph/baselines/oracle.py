@@ -197,7 +197,8 @@ def _oracle_chunk(job: _OracleJob, start: int, stop: int, evaluator: str = "batc
 
 
 class Oracle(Method):
-    """Exhaustive assignment search under a fixed (A, X) rule (DESIGN.md §7), for ``n_tasks <= max_tasks``.
+    """Exhaustive assignment search under a fixed (A, X) rule (docs/design.md#baselines), for ``n_tasks <=
+    max_tasks``.
 
     Args:
         rule: the topology / split rule (default: Greedy's, ``scored`` + ``mean``).

@@ -1,4 +1,5 @@
-"""Topology and split rules shared by the baselines (DESIGN.md §7), and the timeline-state helpers they use
+"""Topology and split rules shared by the baselines (docs/design.md#baselines), and the timeline-state
+helpers they use
 (fork, hold back, pending order, pending-load rates); numpy only.
 
 Pinned rules (all deterministic except the ``random`` ones, which take an explicit generator):

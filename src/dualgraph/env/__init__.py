@@ -1,4 +1,5 @@
-"""Gymnasium environment (DESIGN.md §5), id ``dualgraph/UAVTaskAllocation-v0``: registered by ``import
+"""Gymnasium environment (docs/design.md#environment), id ``dualgraph/UAVTaskAllocation-v0``: registered by
+``import
 dualgraph`` already (lazily, when gymnasium is imported) and again, idempotently, by ``import dualgraph.env``.
 
 The only layer above the physical model that imports gymnasium. In other people's code: gymnasium's

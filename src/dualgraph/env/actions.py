@@ -1,4 +1,5 @@
-"""The action codec of the env (DESIGN.md §5): an action dict (assign, topology, split) to a :class:`Decision`
+"""The action codec of the env (docs/design.md#environment): an action dict (assign, topology, split) to a
+:class:`Decision`
 with the masked entries reported, and back."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Gymnasium environment of the paper's decision process (DESIGN.md §5); registered on import.
+"""Gymnasium environment of the paper's decision process (docs/design.md#environment); registered on import.
 
 ``import dualgraph.env`` registers ``dualgraph/UAVTaskAllocation-v0``; observation building and rendering live
 in :mod:`dualgraph.env.observation`. The simulator is :class:`dualgraph.physics.timeline.Timeline`, the
@@ -53,7 +53,8 @@ class UAVTaskAllocationEnv(gymnasium.Env):
     """
     ## Description
     Multi-UAV sensing-task allocation of the dual-graph paper. N UAVs sense M tasks (a DAG), send parts of the
-    data over a chosen communication topology and compute them in FCFS queues (DESIGN.md §4). At each decision
+    data over a chosen communication topology and compute them in FCFS queues (docs/design.md#timeline). At
+    each decision
     epoch (t = 0, then every task completion while some task has not started sensing) the agent decides the
     assignment Y, topology A and split X of the *pending* tasks; tasks that started sensing keep the decision
     and link rates of their epoch. Rates come from `allocate(scenario, decision, method=allocator)` on the
@@ -318,7 +319,7 @@ class UAVTaskAllocationEnv(gymnasium.Env):
 
     def _allocation_decision(self, decision: Decision) -> Decision:
         """The decision the allocator sees: started tasks keep their sensing UAV and get a local split row, so
-        only pending tasks load the links (DESIGN.md §5)."""
+        only pending tasks load the links (docs/design.md#environment)."""
         tl = self.timeline
         if len(tl.unstarted) == tl.n_tasks:
             return decision

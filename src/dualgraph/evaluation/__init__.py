@@ -1,4 +1,5 @@
-"""Evaluation of decision methods on fixed test seeds (DESIGN.md §8): episodes, metrics, 95 % CI, CSV, and
+"""Evaluation of decision methods on fixed test seeds (docs/design.md#evaluation): episodes, metrics, 95 %
+CI, CSV, and
 the scenario files of the ``solve`` command.
 
 - **Test seeds**: :data:`TEST_SEEDS` = ``10_000_000 + k``, ``k = 0..99`` (:func:`eval_seeds` for more);

@@ -1,4 +1,5 @@
-"""Seeds (DESIGN.md §8): test seeds ``10_000_000 + k``, validation seeds ``9_000_000 + k``, training seeds
+"""Seeds (docs/design.md#evaluation): test seeds ``10_000_000 + k``, validation seeds ``9_000_000 + k``,
+training seeds
 below ``10_000_000``; the scenario of a seed."""
 
 from __future__ import annotations

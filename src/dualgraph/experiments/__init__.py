@@ -1,4 +1,5 @@
-"""Benchmark experiments of the paper's Sec. IV-A (DESIGN.md §8): jobs, the model store, metadata, predictor
+"""Benchmark experiments of the paper's Sec. IV-A (docs/design.md#evaluation): jobs, the model store,
+metadata, predictor
 accuracy and task-graph statistics. Plain Python (no Hydra); ``scripts/benchmark.py`` is the Hydra glue.
 
 - **Job**: one (experiment, variant, training seed). It writes ``results/<experiment>/<variant>-s<seed>/``:

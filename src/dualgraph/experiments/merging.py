@@ -1,4 +1,4 @@
-"""Merging the finished jobs of an experiment into its summary files (DESIGN.md §8).
+"""Merging the finished jobs of an experiment into its summary files (docs/design.md#evaluation).
 
 :func:`merge_experiment` reads ``results/<experiment>/<job>/`` (see :mod:`dualgraph.experiments`) and writes
 ``episodes.csv`` (all jobs, with ``job``, ``variant``, ``train_seed``, ``tags``), ``summary.csv`` (mean and

@@ -1,5 +1,5 @@
 """Task-graph adapter (paper Sec. IV-B): a :class:`TaskGraph` becomes the scenario's tasks and deps, and with
-UAVs and the candidate graph of DESIGN.md §2 a :class:`~dualgraph.physics.scenario.Scenario`."""
+UAVs and the candidate graph of docs/design.md#scenario a :class:`~dualgraph.physics.scenario.Scenario`."""
 
 from __future__ import annotations
 
@@ -56,7 +56,8 @@ def build_scenario(
         spacing: the line's spacing (m).
 
     Returns:
-        The scenario; its links are the candidate graph of DESIGN.md §2 over the UAV start positions.
+        The scenario; its links are the candidate graph of docs/design.md#scenario over the UAV start
+        positions.
     """
     cfg = config or ScenarioConfig()
     if formation not in FORMATIONS:

@@ -1,4 +1,5 @@
-"""The task-graph JSON of the application case (paper Sec. IV-B; DESIGN.md §9), validated as untrusted input.
+"""The task-graph JSON of the application case (paper Sec. IV-B; docs/cli.md#file-formats), validated as
+untrusted input.
 
 Format::
 
@@ -7,7 +8,8 @@ Format::
      "deps": [["A", "B"], ...]}
 
 ``["A", "B"]`` means "B after A". Only ``name`` and ``center`` are required; ``deps`` may be left out. The
-defaults (:data:`DEFAULTS`) and units (DESIGN.md §1): radius 4 m, data 10 Mbit, cycles_per_bit 5 Gcycles/Mbit,
+defaults (:data:`DEFAULTS`) and units (docs/design.md#units): radius 4 m, data 10 Mbit, cycles_per_bit 5
+Gcycles/Mbit,
 weight 1, deadline 60 s, description "". Unknown keys are rejected, names are unique, deps must name known
 tasks and form a DAG; every error is a :class:`~dualgraph.physics.errors.ValidationError` naming the field.
 """

@@ -1,6 +1,6 @@
 """Channel model: path gain, line-of-sight probability, rates and the minimum-power curve.
 
-Units (DESIGN.md §1): distance m, bandwidth MHz, power W, noise PSD W/MHz, rate Mbit/s.
+Units (docs/design.md#units): distance m, bandwidth MHz, power W, noise PSD W/MHz, rate Mbit/s.
 """
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ LN2 = float(np.log(2.0))
 def path_gain(
     d: np.ndarray | float, beta0: float = 1e4, alpha: float = 2.0, d_min: float = 1.0
 ) -> np.ndarray:
-    """Large-scale gain ``g = beta0 * max(d, d_min)^(-alpha)`` (DESIGN.md §2)."""
+    """Large-scale gain ``g = beta0 * max(d, d_min)^(-alpha)`` (docs/design.md#scenario)."""
     return beta0 * np.maximum(np.asarray(d, dtype=float), d_min) ** (-alpha)
 
 
 def los_probability(d: np.ndarray | float, d_los: float = 150.0) -> np.ndarray:
-    """Line-of-sight probability ``rho_LOS = exp(-d / d_LOS)`` (DESIGN.md §2)."""
+    """Line-of-sight probability ``rho_LOS = exp(-d / d_LOS)`` (docs/design.md#scenario)."""
     return np.exp(-np.asarray(d, dtype=float) / d_los)
 
 

@@ -1,4 +1,5 @@
-"""A decision (Y, A, X): sensing assignment, retained topology and computation split (DESIGN.md §5, §9)."""
+"""A decision (Y, A, X): sensing assignment, retained topology and computation split
+(docs/design.md#environment, docs/cli.md#file-formats)."""
 
 from __future__ import annotations
 
@@ -157,7 +158,8 @@ def restrict(
     links: Iterable[tuple[int, int]],
     split: Sequence[Sequence[float]],
 ) -> tuple[Decision, dict[str, tuple]]:
-    """The action-masking rule (DESIGN.md §5): a requested, possibly padded (Y, A, X) as a :class:`Decision`
+    """The action-masking rule (docs/design.md#environment): a requested, possibly padded (Y, A, X) as a
+    :class:`Decision`
     for ``scenario`` at ``timeline``'s epoch, and what was masked. The env's action codec and the policy's
     decisions both go through it.
 
@@ -226,7 +228,8 @@ def _candidate_lists(scenario: Scenario) -> list[list[bool]]:
 
 
 def pending_loads(decision: Decision, pending) -> Decision:
-    """The decision the allocator sees at an epoch (DESIGN.md §5): tasks not in ``pending`` get a local split
+    """The decision the allocator sees at an epoch (docs/design.md#environment): tasks not in ``pending`` get
+    a local split
     row ``((i, 1.0),)``, so only the pending tasks load the links."""
     keep = set(pending)
     if len(keep) == len(decision.split):

@@ -1,4 +1,5 @@
-"""Random scenario generator (DESIGN.md §2): UAVs, tasks, task DAG of given complexity, candidate graph.
+"""Random scenario generator (docs/design.md#scenario): UAVs, tasks, task DAG of given complexity, candidate
+graph.
 
 Every draw comes from the ``np.random.Generator`` passed in; the draw order is fixed, so a seed fixes the
 scenario.
@@ -17,7 +18,8 @@ from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    """Ranges of the generator (paper Table 1; the rest are DESIGN.md §2 defaults). Ranges are ``(lo, hi)``
+    """Ranges of the generator (paper Table 1; the rest are docs/design.md#scenario defaults). Ranges are
+    ``(lo, hi)``
     for ``U(lo, hi)``."""
 
     area: tuple[float, float] = (100.0, 100.0)
@@ -54,7 +56,7 @@ def n_dag_edges(n_tasks: int, complexity: float) -> int:
 
 def random_dag(n_tasks: int, complexity: float, rng: np.random.Generator) -> tuple[tuple[int, int], ...]:
     """A DAG with exactly ``n_dag_edges(M, C)`` edges drawn uniformly among the pairs ``(u before v)`` of a
-    random topological order (DESIGN.md §2). Edges are returned sorted."""
+    random topological order (docs/design.md#scenario). Edges are returned sorted."""
     k = n_dag_edges(n_tasks, complexity)
     order = rng.permutation(n_tasks)
     iu, ju = np.triu_indices(n_tasks, 1)

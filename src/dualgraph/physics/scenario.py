@@ -1,13 +1,16 @@
-"""Scenario records (UAVs, tasks, candidate links) with validated JSON I/O (DESIGN.md §2, §9).
+"""Scenario records (UAVs, tasks, candidate links) with validated JSON I/O (docs/design.md#scenario,
+docs/cli.md#file-formats).
 
 The records are frozen dataclasses; array views used by the hot paths (allocator, timeline, env) are cached
 on first access. Generation lives in :mod:`dualgraph.physics.generator`.
 
 :meth:`Scenario.from_dict` rejects unknown keys (naming them) and bounds every physical field to
-:data:`FIELD_RANGES` (units of DESIGN.md §1): positive quantities lie in [1e-6, 1e6] (``deadline`` up to
+:data:`FIELD_RANGES` (units of docs/design.md#units): positive quantities lie in [1e-6, 1e6] (``deadline`` up
+to
 1e9 s), ``radius`` and ``weight`` in [0, 1e6], coordinates and velocity components in [-1e6, 1e6], link
 ``gain`` in [1e-12, 1e12], ``los`` in [1e-12, 1], ``N0`` in [1e-12, 1e6] W/MHz and ``R_min`` in [1e-6, 1e3]
-Mbit/s. The paper's ranges (DESIGN.md §2) lie far inside them; within them no single quantity overflows a
+Mbit/s. The paper's ranges (docs/design.md#scenario) lie far inside them; within them no single quantity
+overflows a
 float (a result that still does, e.g. ``2^(R_min/b)`` for ``R_min`` far above a tiny ``B_max``, is reported
 as an error by the command line).
 """

@@ -8,7 +8,7 @@ McClamroch, CDC 2010) for the body torques, and the X-configuration mixer with p
 ``0 <= f_k <= f_max``. Everything is vectorised over UAVs.
 
 Constants (:class:`QuadParams`) are those of a 1.5 kg, 450 mm-class quadrotor; the scenario's UAV records have
-no mass or inertia (DESIGN.md §2 lists kinematic limits only), so these are documented constants.
+no mass or inertia (docs/design.md#scenario lists kinematic limits only), so these are documented constants.
 """
 
 from __future__ import annotations

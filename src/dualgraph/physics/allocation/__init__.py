@@ -1,4 +1,5 @@
-"""Communication resource allocation (paper Sec. "Communication Resource Allocation", DESIGN.md §3).
+"""Communication resource allocation (paper Sec. "Communication Resource Allocation",
+docs/design.md#allocation).
 
 Per transmitter ``i`` over its retained directed out-links (eq. eqActiveTxLinkSet):
 ``min sum_j p_ij  s.t.  p_ij >= pmin(b_ij) (eq. eqPowerLowerBound),  sum_j b_ij <= B_i,  sum_j p_ij <= P_i``.
@@ -18,7 +19,8 @@ Pinned choices: a transmitter without retained out-links has no entry anywhere. 
 (optimal ``sum pmin > P_i``) never raises: its powers are scaled down proportionally to ``sum p = P_i``
 (rates fall below ``R_min``), it gets no residual, is marked infeasible and its ``min_power`` is still the
 optimal ``sum pmin``. Solver failures of ``exact`` / ``sca`` are reported in ``messages`` and fall back to
-``kkt``. cvxpy is imported only by ``exact`` / ``sca``. Units (DESIGN.md §1): MHz, W, W/MHz, Mbit, Mbit/s.
+``kkt``. cvxpy is imported only by ``exact`` / ``sca``. Units (docs/design.md#units): MHz, W, W/MHz, Mbit,
+Mbit/s.
 """
 
 from __future__ import annotations
@@ -82,7 +84,7 @@ class Allocation:
         return all(self.feasible_by_uav.values())
 
     def rates_list(self) -> list[dict]:
-        """Rates in the DESIGN.md §9 format ``[{"i", "j", "rate"}]``, sorted by ``(i, j)``."""
+        """Rates in the docs/cli.md#file-formats format ``[{"i", "j", "rate"}]``, sorted by ``(i, j)``."""
         return rates_to_list(self.rates)
 
     def to_dict(self) -> dict[str, Any]:
@@ -219,7 +221,8 @@ def _prepare(scenario: Scenario, decision: Decision) -> tuple | None:
 
 
 def allocate(scenario: Scenario, decision: Decision, method: str = "kkt", **options: Any) -> Allocation:
-    """Allocate bandwidth and power on both directions of every retained link of ``decision`` (DESIGN.md §3).
+    """Allocate bandwidth and power on both directions of every retained link of ``decision``
+    (docs/design.md#allocation).
 
     Args:
         scenario: gains ``eq_gain_matrix``, budgets ``b_max`` / ``p_max``, ``N0``, ``R_min``, task data.

@@ -1,6 +1,7 @@
 """Incremental ``kkt`` rates: :func:`allocate` for many decisions on one topology, one transmitter at a time.
 
-The ``kkt`` allocation decomposes by transmitter (DESIGN.md §3): with the topology fixed, the optimal
+The ``kkt`` allocation decomposes by transmitter (docs/design.md#allocation): with the topology fixed, the
+optimal
 bandwidths and powers of UAV i's out-links do not depend on the loads, and the residual distribution
 (eq. eqResidualDistribution) of UAV i depends only on its own out-link loads ``D_ij`` (eq. eqLinkDataAmount).
 :class:`TransmitterRates` solves the load-independent part once per topology and then gives transmitter i's

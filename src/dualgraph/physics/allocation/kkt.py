@@ -1,4 +1,5 @@
-"""The ``kkt`` allocator's kernels (internal to :mod:`dualgraph.physics.allocation`; DESIGN.md §3).
+"""The ``kkt`` allocator's kernels (internal to :mod:`dualgraph.physics.allocation`;
+docs/design.md#allocation).
 
 The exact optimum of ``min sum_j pmin(b_ij) s.t. sum_j b_ij = B_i`` per transmitter from stationarity
 ``pmin'(b_ij) = -mu_i`` (eq. eqPowerLowerBound under the budgets of eq. eqScaSubproblem): vectorised over all

@@ -1,4 +1,5 @@
-"""The discrete-event timeline (DESIGN.md §4): the engine, its :class:`Outcome`, :func:`hold` (a decision
+"""The discrete-event timeline (docs/design.md#timeline): the engine, its :class:`Outcome`, :func:`hold` (a
+decision
 held fixed to the end from a state), one-shot :func:`simulate` and a slow reference implementation for
 equivalence tests."""
 

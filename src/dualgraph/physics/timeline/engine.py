@@ -1,4 +1,5 @@
-"""Discrete-event timeline of Sec. II-C (DESIGN.md §4): fly, sense, transmit, FCFS compute, deadlines.
+"""Discrete-event timeline of Sec. II-C (docs/design.md#timeline): fly, sense, transmit, FCFS compute,
+deadlines.
 
 numpy/stdlib only (imports without torch). One engine, :class:`Timeline`, serves both the one-shot
 :func:`dualgraph.physics.timeline.simulate` and the environment's decision epochs (§5): it keeps its state

@@ -32,7 +32,7 @@ def pending_allocation(
     scenario: Scenario, timeline: Timeline, decision: Decision, allocator: str = "kkt"
 ) -> Allocation:
     """The allocation of ``decision`` at ``timeline``'s epoch: ``allocate`` on the loads of the pending
-    tasks only (:func:`~dualgraph.physics.decision.pending_loads`; DESIGN.md §5)."""
+    tasks only (:func:`~dualgraph.physics.decision.pending_loads`; docs/design.md#environment)."""
     return allocate(scenario, pending_loads(decision, timeline.unstarted), method=allocator)
 
 

@@ -1,4 +1,4 @@
-"""A plain, readable heapq event loop of the same timeline rules (DESIGN.md §4).
+"""A plain, readable heapq event loop of the same timeline rules (docs/design.md#timeline).
 
 Not used by the library's hot paths: it is the independent reference that tests compare
 :class:`dualgraph.physics.timeline.Timeline` against, and the baseline of ``scripts/bench_core.py``. Every

@@ -23,7 +23,7 @@ def simulate(
     flight_model: str = "constant",
     validate: bool = True,
 ) -> Outcome:
-    """Score a decision on the timeline of DESIGN.md §4.
+    """Score a decision on the timeline of docs/design.md#timeline.
 
     Args:
         scenario: the instance.
