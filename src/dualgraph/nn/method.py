@@ -1,39 +1,28 @@
 """The trained policy as a method of the evaluation harness / CLI (same interface as the baselines); its
-checkpoints are read by :mod:`dualgraph.nn.checkpoint`."""
+checkpoints are read by :mod:`dualgraph.nn.checkpoint`. ``actions_to_decision`` (re-exported here) lives in
+:mod:`dualgraph.nn.policy`."""
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from dualgraph.baselines import Method
 from dualgraph.env.observation import build_observation, obs_static
 from dualgraph.nn.policy import (
     INFERENCE_THREADS,
-    Actions,
     DualGraphPolicy,
+    actions_to_decision,
     obs_to_batch,
     resolve_device,
     torch_threads,
 )
-from dualgraph.physics.decision import Decision, restrict
+from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline, allocate_and_apply
 from dualgraph.physics.timeline.batch import hold_many
 
-
-def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | None) -> Decision:
-    """One policy decision (batch of 1) → a validated-shape :class:`Decision` for ``scenario``: the masking
-    rule of :func:`~dualgraph.physics.decision.restrict` (links restricted to candidates, split rows to
-    ``C_{i,m}`` and renormalised, all zero → local, started tasks frozen) on the real UAVs and tasks."""
-    n, m = scenario.n_uavs, scenario.n_tasks
-    adj = act.adj[0, :n, :n].cpu().numpy()
-    iu, ju = np.nonzero(np.triu(adj, 1))
-    assign = act.assign[0, :m].cpu().numpy().astype(int).tolist()
-    x = act.split[0, :m, :n].detach().cpu().numpy().astype(float).tolist()
-    links = zip(iu.tolist(), ju.tolist(), strict=True)
-    return restrict(scenario, timeline, assign, links, x)[0]
+__all__ = ["PLANS", "PolicyMethod", "actions_to_decision"]
 
 
 PLANS = ("epoch", "rollout", "search", "search_local", "search_heft")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -41,6 +41,11 @@ from dualgraph.nn.heads import (
 )
 from dualgraph.nn.layers import mlp
 from dualgraph.nn.predictor import CompletionPredictor
+from dualgraph.physics.decision import Decision, restrict
+
+if TYPE_CHECKING:
+    from dualgraph.physics.scenario import Scenario
+    from dualgraph.physics.timeline import Timeline
 
 TOPOLOGY_MODES = ("learn", "all")
 SPLIT_MODES = ("learn", "mean", "none")
@@ -226,6 +231,19 @@ class Actions:
 
     def index(self, idx) -> Actions:
         return Actions(self.assign[idx], self.adj[idx], self.split[idx])
+
+
+def actions_to_decision(act: Actions, scenario: Scenario, timeline: Timeline | None) -> Decision:
+    """One policy decision (batch of 1) → a validated-shape :class:`Decision` for ``scenario``: the masking
+    rule of :func:`~dualgraph.physics.decision.restrict` (links restricted to candidates, split rows to
+    ``C_{i,m}`` and renormalised, all zero → local, started tasks frozen) on the real UAVs and tasks."""
+    n, m = scenario.n_uavs, scenario.n_tasks
+    adj = act.adj[0, :n, :n].cpu().numpy()
+    iu, ju = np.nonzero(np.triu(adj, 1))
+    assign = act.assign[0, :m].cpu().numpy().astype(int).tolist()
+    x = act.split[0, :m, :n].detach().cpu().numpy().astype(float).tolist()
+    links = zip(iu.tolist(), ju.tolist(), strict=True)
+    return restrict(scenario, timeline, assign, links, x)[0]
 
 
 class DualGraphPolicy(nn.Module):

@@ -44,7 +44,7 @@ from dualgraph.baselines.oracle import STRONG_RULE, SearchBudget, _job, _Scorer
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.env.observation import build_observation, obs_static
 from dualgraph.nn.encoder import GraphBatch
-from dualgraph.nn.policy import DualGraphPolicy, obs_to_batch
+from dualgraph.nn.policy import DualGraphPolicy, actions_to_decision, obs_to_batch
 from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS
 from dualgraph.physics.scenario import Scenario
@@ -144,8 +144,6 @@ def policy_prior(
     included, unused), with ``own`` the greedy decision (the ``plan="epoch"`` decision at K = 1: topology
     and split heads too; else ``None``), and the graph batch. ``traced``: the logits by
     :func:`traced_assign_logits` (faster) instead of eager ``encode`` + head."""
-    from dualgraph.nn.method import actions_to_decision
-
     tl = timeline if timeline is not None else Timeline(scenario)
     st = obs_static(scenario, scenario.n_tasks, max(scenario.n_uavs, 2))
     g = obs_to_batch(build_observation(st, tl), policy.device)
