@@ -96,31 +96,16 @@ def run_plan(
         scenario.uav_array[:, 0:2], regions, sim.quad, sim.camera, sim.hz, sim.target_size, sim.target_height
     )
     try:
-        return _fly(world, scenario, decision, outcome, cfg, sim, frame_size, detector, out_dir, wall0)
+        return _Flight(world, scenario, decision, outcome, cfg, sim, frame_size, detector, out_dir).run(wall0)
     finally:
         world.close()
 
 
-def _fly(
-    world: World,
-    scenario: Scenario,
-    decision: Decision,
-    outcome: Outcome,
-    cfg: ControlConfig,
-    sim: SimConfig,
-    frame_size: float,
-    detector: Detector,
-    out_dir: Path | None,
-    wall0: float,
-) -> Sim3dExecution:
-    """The flight of :func:`run_plan` in ``world`` (closed by the caller): the control loop at ``cfg.dt``,
-    the inner loops and frame rendering at ``sim.hz``, detection at each sensing completion."""
-    return _Flight(world, scenario, decision, outcome, cfg, sim, frame_size, detector, out_dir).run(wall0)
-
-
 class _Flight:
-    """The state of one :func:`_fly`: the plan walk (:class:`~dualgraph.physics.control.PlanWalk`, shared
-    with the kinematic executor), the bodies, the altitude references, frames, detections and faults."""
+    """One flight of :func:`run_plan` in ``world`` (closed by the caller): the control loop at ``cfg.dt``,
+    the inner loops and frame rendering at ``sim.hz``, detection at each sensing completion. Its state: the
+    plan walk (:class:`~dualgraph.physics.control.PlanWalk`, shared with the kinematic executor), the bodies,
+    the altitude references, frames, detections and faults."""
 
     def __init__(
         self,
