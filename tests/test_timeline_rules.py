@@ -498,3 +498,29 @@ def test_task_finishing_before_one_second():
     sc = _scenario([uav], [_task(0, 0)])
     out = simulate(sc, Decision(assign=(0,), topology=(), split=(((0, 1.0),),)), rates={})
     assert out.sensing_done == (0.25,) and out.finish == (0.5,) and out.makespan == 0.5
+
+
+def test_epoch_when_a_completion_an_arrival_and_a_sensing_start_coincide():
+    """At a completion time t the run stops before any sensing start at t, also when a block arrives at t
+    (the arrival is computed first; it belongs to the state at t).
+
+    UAV0 at (0, 0) senses task 0 [0, 1] and computes it [1, 2]: F0 = 2. UAV1 at (30, 0) senses task 1
+    (16 Mbit) [0, 2]; its block arrives at 2 and is computed [2, 4]. Task 2 (after 0, UAV0, at (0, 0)) would
+    start at S2 = max(F0, Omega0) = 2: the epoch t = 2 comes first, task 2 pending and task 1's block
+    computed (F1 = 4 known). Re-deciding it to UAV1 then holds: UAV1 free since 2, flies 30 / 10 = 3 s,
+    senses [5, 6], its block waits for UAV1's compute until 4 -> [6, 7]."""
+    sc = _scenario([_uav(0, 0), _uav(30, 0)], [_task(0, 0), _task(30, 0, data=16.0), _task(0, 0)], deps=[(0, 2)])
+    tl = Timeline(sc)
+    tl.apply((0, 1, 0), (((0, 1.0),), ((1, 1.0),), ((0, 1.0),)), [[0.0, 0.0], [0.0, 0.0]])
+    assert tl.run(stop_at_epoch=True) is False
+    assert (tl.now, tl.epoch) == (2.0, 1) and tl.unstarted == [2]
+    assert tl.blocks[1] == [(1, 16.0, 2.0, 2.0, 4.0)] and tl.finish[1] == 4.0
+    tl.apply((0, 1, 1), (((0, 1.0),), ((1, 1.0),), ((1, 1.0),)), [[0.0, 0.0], [0.0, 0.0]])
+    assert tl.run(stop_at_epoch=True) is True
+    out = tl.outcome()
+    assert out.epoch == (0, 0, 1) and out.start == (0.0, 0.0, 2.0)
+    assert out.sensing_done == (1.0, 2.0, 6.0) and out.finish == (2.0, 4.0, 7.0)
+    # without epochs the same decision is one run: task 2 starts at 2 by UAV0
+    held = simulate(sc, Decision(assign=(0, 1, 0), topology=(), split=(((0, 1.0),), ((1, 1.0),), ((0, 1.0),))),
+                    rates={})  # fmt: skip
+    assert held.start == (0.0, 0.0, 2.0) and held.finish == (2.0, 4.0, 4.0)
