@@ -1,6 +1,6 @@
 """Train the dual-graph policy in three stages, then evaluate it against the baselines on the test seeds.
 
-    python scripts/train.py                       # default budget (18 min on 2 cores, measured)
+    python scripts/train.py                       # default budget (17 min on 2 cores: 1,012 s measured)
     python scripts/train.py train=quick           # smoke test (24 s on 2 cores, measured)
     python scripts/train.py model=gnn split=mean  # ablations are config choices
     python scripts/train.py resume=outputs/.../checkpoint.pt
@@ -185,7 +185,7 @@ def stages_left(trainer) -> list[str]:
 
     tc = trainer.tc
     todo = [s for s in STAGES if s not in trainer.done_stages]
-    return [s for s in todo if s != "imitate" or tc.imitation_episodes > 0]
+    return [s for s in todo if s != "imitate" or tc.runs_imitation]
 
 
 def evaluate_policy(policy, cfg: DictConfig, out_dir: str) -> tuple[str, list[dict]]:

@@ -509,7 +509,9 @@ def test_epoch_when_a_completion_an_arrival_and_a_sensing_start_coincide():
     start at S2 = max(F0, Omega0) = 2: the epoch t = 2 comes first, task 2 pending and task 1's block
     computed (F1 = 4 known). Re-deciding it to UAV1 then holds: UAV1 free since 2, flies 30 / 10 = 3 s,
     senses [5, 6], its block waits for UAV1's compute until 4 -> [6, 7]."""
-    sc = _scenario([_uav(0, 0), _uav(30, 0)], [_task(0, 0), _task(30, 0, data=16.0), _task(0, 0)], deps=[(0, 2)])
+    sc = _scenario(
+        [_uav(0, 0), _uav(30, 0)], [_task(0, 0), _task(30, 0, data=16.0), _task(0, 0)], deps=[(0, 2)]
+    )
     tl = Timeline(sc)
     tl.apply((0, 1, 0), (((0, 1.0),), ((1, 1.0),), ((0, 1.0),)), [[0.0, 0.0], [0.0, 0.0]])
     assert tl.run(stop_at_epoch=True) is False
@@ -521,6 +523,6 @@ def test_epoch_when_a_completion_an_arrival_and_a_sensing_start_coincide():
     assert out.epoch == (0, 0, 1) and out.start == (0.0, 0.0, 2.0)
     assert out.sensing_done == (1.0, 2.0, 6.0) and out.finish == (2.0, 4.0, 7.0)
     # without epochs the same decision is one run: task 2 starts at 2 by UAV0
-    held = simulate(sc, Decision(assign=(0, 1, 0), topology=(), split=(((0, 1.0),), ((1, 1.0),), ((0, 1.0),))),
-                    rates={})  # fmt: skip
+    local = (((0, 1.0),), ((1, 1.0),), ((0, 1.0),))
+    held = simulate(sc, Decision(assign=(0, 1, 0), topology=(), split=local), rates={})
     assert held.start == (0.0, 0.0, 2.0) and held.finish == (2.0, 4.0, 4.0)

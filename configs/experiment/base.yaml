@@ -30,7 +30,7 @@ bench:
   # Budget (configs/train/<name>.yaml) of the variants with their own recipe (Variant.recipe, e.g.
   # `recipe: default` for the default recipe's "Proposed"); bench.train above does not apply to them.
   recipe_train:
-    default: default
+    default: short    # the budget the committed experiment results were trained with (configs/train/short.yaml)
   n_eval_seeds: 20     # test seeds per cell (dualgraph.evaluation.eval_seeds: disjoint from training seeds)
   grids:               # each grid is one evaluate() call over the product of its lists
     - {n_uavs: [5], n_tasks: [2, 4, 6], complexity: [0.25, 0.75]}

@@ -6,7 +6,12 @@ imitation_rounds: 4
 imitation_val_episodes: 150
 imitation_epochs: 30
 imitation_jobs: 2
+imitation_dagger_epochs: null   # every round fits imitation_epochs
+imitation_threads: null
+imitation_lr: 1.0e-3
 imitation_labels: local      # local search above 4 pending tasks; exhaustive: the earlier labels (2,000 x 3 rounds then)
+imitation_data: []
+init_weights: null
 pretrain_rollouts: 8
 pretrain_epochs: 20
 pretrain_lr: 1.0e-3

@@ -14,6 +14,7 @@ SCRIPT_GROUPS: dict[str, tuple[str, ...]] = {
     "benchmark": ("env", "model", "algo", "train", "recipe", "experiment"),
     "nl2exec": (),
     "sim3d": (),
+    "make_labels": ("size",),
 }
 """Script (``scripts/<name>.py``) -> the config groups it reads. ``baseline`` is an optional group
 (``+baseline=NAME`` adds one baseline to train.py's final evaluation)."""

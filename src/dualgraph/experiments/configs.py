@@ -18,6 +18,7 @@ training memory (:func:`training_bytes`) against :func:`memory_limit`.
 from __future__ import annotations
 
 import functools
+import glob
 import math
 import os
 import re
@@ -32,7 +33,7 @@ MAX_K = 1024  # best-of-K candidates of a policy (solve --k, evaluate.py --modes
 MAX_JOBS = 64  # worker processes (solve --jobs, train.imitation_jobs); also at most 4 per CPU core
 MAX_SEED = 2**32 - 1  # seeds are 32-bit unsigned integers
 MAX_UAVS = 64  # N of the env / training (the scenario command allows more; the networks are O(N^2))
-MAX_TASKS = 32  # M of the env / training / evaluation grids
+MAX_TASKS = 128  # M of the env / training / evaluation grids (the multi-size recipe reaches 50)
 MAX_HIDDEN = 4096
 MAX_ENVS = 4096
 MAX_EVAL_SEEDS = 10_000  # test seeds per cell
@@ -233,7 +234,12 @@ def check_train(data: Any, name: str = "train") -> dict:
         "imitation_val_episodes": integer(1, MAX_UPDATES),
         "imitation_epochs": integer(1, MAX_UPDATES),
         "imitation_jobs": integer(1, max_jobs()),
+        "imitation_dagger_epochs": optional(integer(1, MAX_UPDATES)),
+        "imitation_threads": optional(integer(1, 256)),
+        "imitation_lr": real(0.0, 1.0, lo_open=True),
         "imitation_labels": choice("exhaustive", "local"),
+        "imitation_data": list_of(text(nonempty=True)),
+        "init_weights": optional(text(nonempty=True)),
         "assign_updates": count,
         "joint_updates": count,
         "final_topology": choice(*TOPOLOGY_MODES),
@@ -248,7 +254,14 @@ def check_train(data: Any, name: str = "train") -> dict:
         "out_dir": text(),
         "env": any_value(),
     }
-    return check_group(name, data, rules, TrainConfig)
+    out = check_group(name, data, rules, TrainConfig)
+    init = out.get("init_weights")
+    if init is not None and not os.path.isfile(init):
+        raise ValidationError(f"{name}.init_weights", f"no such checkpoint file: {init!r}")
+    for i, src in enumerate(out.get("imitation_data") or ()):
+        if not glob.glob(src):
+            raise ValidationError(f"{name}.imitation_data[{i}]", f"matches no file or directory: {src!r}")
+    return out
 
 
 def check_model(data: Any, name: str = "model") -> dict:
@@ -411,6 +424,39 @@ def check_train_script(cfg: Mapping[str, Any]) -> None:
     check_run_keys(cfg)
     check_training_groups(cfg)
     check_eval(cfg.get("eval", {}))
+
+
+def check_labels(cfg: Mapping[str, Any]) -> dict:
+    """Everything ``scripts/make_labels.py`` reads (the top level of ``configs/labels.yaml`` with its
+    ``size`` group merged in); unknown keys are errors naming them."""
+    from dualgraph.rl.imitation import LABELS
+
+    rules = {
+        "n_uavs": integer(1, MAX_UAVS),
+        "n_tasks": value_or_range(integer(1, MAX_TASKS)),
+        "complexity": value_or_range(real(0.0, 1.0)),
+        "episodes": integer(1, 1_000_000),
+        "shard": integer(0, 1_000_000),
+        "seed": integer(0, MAX_SEED),
+        "split": choice("train", "val"),
+        "labels": choice(*LABELS),
+        "exhaustive_upto": integer(0, MAX_TASKS),
+        "refine": integer(0, 100),
+        "max_states": integer(0, MAX_TASKS * 100),
+        "policy": optional(text(nonempty=True)),
+        "jobs": integer(1, max_jobs()),
+        "out": text(nonempty=True),
+        "overwrite": boolean(),
+        "progress": boolean(),
+        "reconfigure": boolean(),
+        "allocator": choice(*ALLOCATORS),
+        "omega1": real(0.0, 1e6),
+        "omega2": real(0.0, 1e6),
+    }
+    extra = sorted(k for k in cfg if k not in rules and k != "hydra")
+    if extra:
+        raise ValidationError(extra[0], f"unknown key of scripts/make_labels.py (known: {', '.join(rules)})")
+    return {k: rules[k].check(v, k) for k, v in cfg.items() if k in rules}
 
 
 def check_bench(data: Any, name: str = "bench") -> dict:

@@ -24,9 +24,9 @@ from __future__ import annotations
 import multiprocessing
 import queue
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -44,7 +44,10 @@ class ImitationConfig:
     episodes: int = 0  # training episodes per round (expert round + each DAgger round)
     rounds: int = 1  # DAgger rounds after the expert round
     val_episodes: int = 100  # held-out episodes (expert-played) for model selection
-    epochs: int = 30  # fitting epochs per round
+    epochs: int = 30  # fitting epochs of the expert round (and of every round unless dagger_epochs)
+    dagger_epochs: int | None = None  # fitting epochs of each DAgger round (None: epochs); they continue
+    #   from the previous round's weights, so fewer epochs over the grown data suffice
+    threads: int | None = None  # torch intra-op threads while fitting (None: leave torch's setting)
     lr: float = 1e-3
     weight_decay: float = 1e-4
     batch: int = 256
@@ -58,6 +61,10 @@ class ImitationConfig:
     def __post_init__(self) -> None:
         if self.labels not in LABELS:
             raise ValueError(f"labels: must be one of {LABELS}, got {self.labels!r}")
+        if self.dagger_epochs is not None and self.dagger_epochs < 1:
+            raise ValueError(f"dagger_epochs: must be >= 1 or None, got {self.dagger_epochs}")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"threads: must be >= 1 or None, got {self.threads}")
         if self.exhaustive_upto < 0 or self.refine < 0:
             raise ValueError(
                 f"exhaustive_upto / refine: must be >= 0, got {self.exhaustive_upto} / {self.refine}"
@@ -83,13 +90,19 @@ def label_state(scenario, timeline, w: tuple[float, float], labels: tuple[str, i
 
 @dataclass
 class Labelled:
-    """Oracle-labelled states: ``obs`` (env observations) and ``q`` ``[S, M, N]`` (NaN off pending rows)."""
+    """Oracle-labelled states: ``obs`` (env observations) and ``q`` ``[S, M, N]`` (NaN off pending rows);
+    ``episode`` / ``epoch`` (the episode seed and decision epoch of each state) where the collector kept
+    them (:func:`collect` does)."""
 
     obs: list[dict[str, np.ndarray]]
     q: list[np.ndarray]
+    episode: list[int] = field(default_factory=list)
+    epoch: list[int] = field(default_factory=list)
 
     def __add__(self, other: Labelled) -> Labelled:
-        return Labelled(self.obs + other.obs, self.q + other.q)
+        return Labelled(
+            self.obs + other.obs, self.q + other.q, self.episode + other.episode, self.epoch + other.epoch
+        )
 
     def __len__(self) -> int:
         return len(self.obs)
@@ -100,10 +113,11 @@ class Labelled:
 
 
 def _collect(args: tuple, tick: Callable[[int], Any] | None = None) -> Labelled:
-    """Worker: play ``seeds`` (one episode each) with the oracle (``state is None``) or the policy; after
-    each episode ``tick(1)`` (in process) or a ``1`` on the queue ``args[5]`` (a worker's progress)."""
-    env_kwargs, seeds, state, torch_seed, labels = args[:5]
-    queue = args[5] if len(args) > 5 else None
+    """Worker: play ``seeds`` (one episode each) with the oracle (``state is None``) or the policy, labelling
+    the first ``max_states`` decision epochs of each (``args[5]``; 0: all, then the episode stops); after
+    each episode ``tick(1)`` (in process) or a ``1`` on the queue ``args[6]`` (a worker's progress)."""
+    env_kwargs, seeds, state, torch_seed, labels, max_states = args[:6]
+    queue = args[6] if len(args) > 6 else None
     torch.set_num_threads(1)
     from dualgraph.baselines.oracle import STRONG_RULE as rule
     from dualgraph.env import UAVTaskAllocationEnv
@@ -119,13 +133,16 @@ def _collect(args: tuple, tick: Callable[[int], Any] | None = None) -> Labelled:
     out = Labelled([], [])
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
-        done, best = False, None
-        while not done:
+        done, best, epoch = False, None, 0
+        while not done and (max_states <= 0 or epoch < max_states):
             best, q = label_state(env.scenario, env.timeline, w, labels, start=best)
             qq = np.full(obs["started_uav"].shape, np.nan, dtype=np.float32)  # [M_max, N_max]
             qq[: q.shape[0], : q.shape[1]] = q
             out.obs.append(obs)
             out.q.append(qq)
+            out.episode.append(int(s))
+            out.epoch.append(epoch)
+            epoch += 1
             if pol is None:
                 action = env.decision_to_action(rule.build(env.scenario, best))
             else:
@@ -147,16 +164,18 @@ def collect(
     torch_seed: int,
     labels: tuple[str, int, int] = ("exhaustive", 0, 0),
     progress: Callable[[int], Any] | None = None,
+    max_states: int = 0,
 ) -> Labelled:
     """Oracle-labelled states of one episode per seed, played by the oracle or by ``policy``; ``labels`` as
-    in :func:`label_state`. ``progress(n)`` is called as episodes finish (``n`` of them; from the workers
-    through a queue when ``jobs > 1``); the labels do not depend on it."""
+    in :func:`label_state`; ``max_states > 0`` labels only the first that many decision epochs of each
+    episode. ``progress(n)`` is called as episodes finish (``n`` of them; from the workers through a queue
+    when ``jobs > 1``); the labels do not depend on it."""
     kw = {k: v for k, v in env_kwargs.items() if k != "predictor_labels"}
     state = None
     if policy is not None:
         state = (asdict(policy.config), {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()})
     chunks = [seeds[i::jobs] for i in range(jobs) if seeds[i::jobs]]
-    args = [(kw, c, state, torch_seed + i, labels) for i, c in enumerate(chunks)]
+    args = [(kw, c, state, torch_seed + i, labels, max_states) for i, c in enumerate(chunks)]
     if jobs <= 1:
         parts = [_collect(a, progress) for a in args]
     elif progress is None:
@@ -213,10 +232,34 @@ def imitation_loss(policy: DualGraphPolicy, g: GraphBatch, q: torch.Tensor, cfg:
     return ce + cfg.topology_coef * (keep * pairs).sum() / pairs.sum().clamp_min(1), ce
 
 
+def by_shape(data: Labelled | Sequence[Labelled]) -> list[Labelled]:
+    """``data`` split into groups of one observation shape (the states of a group stack into one batch);
+    the groups in order of first appearance, each state's order kept."""
+    parts = [data] if isinstance(data, Labelled) else list(data)
+    groups: dict[tuple, Labelled] = {}
+    for part in parts:
+        for o, q in zip(part.obs, part.q, strict=True):
+            key = tuple(sorted((k, np.shape(v)) for k, v in o.items()))
+            groups.setdefault(key, Labelled([], [])).obs.append(o)
+            groups[key].q.append(q)
+    return list(groups.values())
+
+
+def regret_groups(
+    policy: DualGraphPolicy, groups: list[tuple[GraphBatch, torch.Tensor]]
+) -> tuple[float, float]:
+    """:func:`regret` over several shape groups (sizes): the mean over the groups of each group's share and
+    mean regret, so every size counts alike however many rows it has (one group: :func:`regret` itself)."""
+    if len(groups) == 1:
+        return regret(policy, *groups[0])
+    per = [regret(policy, g, q) for g, q in groups]
+    return float(np.mean([a for a, _ in per])), float(np.mean([r for _, r in per]))
+
+
 def fit(
     policy: DualGraphPolicy,
-    data: Labelled,
-    val: Labelled,
+    data: Labelled | Sequence[Labelled],
+    val: Labelled | Sequence[Labelled],
     cfg: ImitationConfig,
     gen: torch.Generator,
     epochs: int | None = None,
@@ -225,20 +268,32 @@ def fit(
     progress: Callable[[int], Any] | None = None,
 ) -> dict[str, float]:
     """Fit encoder + Y / A heads on ``data``; keep the epoch with the lowest regret on ``val``. Logs
-    ``imitation/*`` at step ``step0 + epoch``; ``progress(1)`` after each epoch."""
+    ``imitation/*`` at step ``step0 + epoch``; ``progress(1)`` after each epoch.
+
+    States of different sizes (a dataset across sizes, :mod:`dualgraph.rl.dataset`) are fitted in batches
+    of one shape each (:func:`by_shape`: no padding across sizes); each epoch shuffles the states within
+    each shape and then the order of all the batches. With one shape the batches are those of a plain
+    shuffle, as before multi-size data existed. The validation regret is the mean over the sizes of each
+    size's mean regret (:func:`regret_groups`)."""
     device = next(policy.parameters()).device
-    g, q = data.tensors(device)
-    gv, qv = val.tensors(device)
+    train = [d.tensors(device) for d in by_shape(data)]
+    valid = [d.tensors(device) for d in by_shape(val)]
     params = [p for n, p in policy.named_parameters() if not n.startswith(("predictor", "value_head"))]
     opt = torch.optim.AdamW(params, lr=cfg.lr, eps=1e-5, weight_decay=cfg.weight_decay)
-    n = q.shape[0]
+    n = sum(q.shape[0] for _, q in train)
     best: tuple[float, dict | None, dict] = (np.inf, None, {})
     for epoch in range(epochs or cfg.epochs):
         policy.train()
-        perm = torch.randperm(n, generator=gen)
+        batches = []
+        for k, (_, q) in enumerate(train):
+            perm = torch.randperm(q.shape[0], generator=gen)
+            batches += [(k, perm[s : s + cfg.batch]) for s in range(0, q.shape[0], cfg.batch)]
+        if len(train) > 1:
+            batches = [batches[i] for i in torch.randperm(len(batches), generator=gen).tolist()]
         tot = 0.0
-        for s in range(0, n, cfg.batch):
-            idx = perm[s : s + cfg.batch].to(device)
+        for k, idx in batches:
+            g, q = train[k]
+            idx = idx.to(device)
             loss, ce = imitation_loss(policy, g.index(idx), q[idx], cfg)
             opt.zero_grad()
             loss.backward()
@@ -246,7 +301,7 @@ def fit(
             opt.step()
             tot += ce.item() * len(idx)
         policy.eval()
-        acc, reg = regret(policy, gv, qv)
+        acc, reg = regret_groups(policy, valid)
         if log is not None:
             log("imitation/losses/cross_entropy", tot / n, step0 + epoch)
             log("imitation/charts/val_best_share", acc, step0 + epoch)
@@ -270,12 +325,19 @@ def imitate(
     log=None,
     progress=None,
     bar=None,
+    extra: Sequence[Labelled] = (),
+    extra_val: Sequence[Labelled] = (),
 ) -> list[dict]:
     """The whole stage: expert round, ``cfg.rounds`` DAgger rounds; returns one stats dict per round.
 
+    ``extra`` / ``extra_val``: labelled states from disk (:func:`dualgraph.rl.dataset.load_dataset`, e.g.
+    other sizes) fitted in every round beside the collected ones / added to the held-out states. With
+    ``cfg.episodes = 0`` nothing is collected for training and one round fits ``extra`` alone.
+
     ``progress(stats)`` is called after each round; ``bar(total, desc, unit)`` (e.g.
     :func:`dualgraph.rl.progress.progress_bar`) makes a bar for each labelling (episodes) and fitting
-    (epochs) phase. Scalars go to ``log`` at step ``round * epochs + epoch`` (fitting epochs so far)."""
+    (epochs) phase. Scalars go to ``log`` at the fitting epoch counted over the rounds (``round * epochs +
+    epoch`` when every round fits ``epochs``)."""
     n_seeds = cfg.val_episodes + cfg.episodes * (1 + cfg.rounds)
     seeds = rng.choice(seed_limit, size=n_seeds, replace=False).tolist()
     t0 = time.perf_counter()
@@ -290,20 +352,35 @@ def imitate(
     _close(b)
     data = Labelled([], [])
     history = []
-    for r in range(1 + cfg.rounds):
+    extra, held_out = list(extra), [val, *extra_val]
+    n_extra = sum(len(e) for e in extra)
+    for r in range(1 + (cfg.rounds if cfg.episodes > 0 else 0)):
         lo = cfg.val_episodes + r * cfg.episodes
         played_by = None if r == 0 else policy
         labels = (cfg.labels, cfg.exhaustive_upto, cfg.refine)
         who = "oracle" if r == 0 else "policy"
-        b = phase(cfg.episodes, f"round {r + 1}/{1 + cfg.rounds}: labelling {who}-played states", "episode")
-        data = data + collect(
-            env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo, labels, progress=_tick(b)
-        )
+        if cfg.episodes > 0:
+            desc = f"round {r + 1}/{1 + cfg.rounds}: labelling {who}-played states"
+            b = phase(cfg.episodes, desc, "episode")
+            data = data + collect(
+                env_kwargs, seeds[lo : lo + cfg.episodes], played_by, cfg.jobs, lo, labels, progress=_tick(b)
+            )
+            _close(b)
+        n_states = len(data) + n_extra
+        epochs = cfg.epochs if r == 0 or cfg.dagger_epochs is None else cfg.dagger_epochs
+        b = phase(epochs, f"round {r + 1}/{1 + cfg.rounds}: fitting {n_states} states", "epoch")
+        train = [data, *extra] if extra else data
+        step0 = 0 if r == 0 else cfg.epochs + (r - 1) * epochs
+        threads = torch.get_num_threads()
+        if cfg.threads is not None:
+            torch.set_num_threads(cfg.threads)
+        try:
+            stats = fit(policy, train, held_out, cfg, gen, epochs, log=log, step0=step0, progress=_tick(b))
+        finally:
+            torch.set_num_threads(threads)
         _close(b)
-        b = phase(cfg.epochs, f"round {r + 1}/{1 + cfg.rounds}: fitting {len(data)} states", "epoch")
-        stats = fit(policy, data, val, cfg, gen, log=log, step0=r * cfg.epochs, progress=_tick(b))
-        _close(b)
-        stats.update(round=r, states=len(data), val_states=len(val), wall_s=time.perf_counter() - t0)
+        n_val = sum(len(v) for v in held_out)
+        stats.update(round=r, states=n_states, val_states=n_val, wall_s=time.perf_counter() - t0)
         history.append(stats)
         if progress is not None:
             progress(stats)

@@ -57,7 +57,13 @@ class TrainConfig:
     imitation_val_episodes: int = 100
     imitation_epochs: int = 30
     imitation_jobs: int = 2
+    imitation_dagger_epochs: int | None = None  # fitting epochs of each DAgger round (None: imitation_epochs)
+    imitation_threads: int | None = None  # torch threads while fitting (None: the run's torch_threads)
+    imitation_lr: float = 1e-3  # AdamW learning rate of the imitation fits
     imitation_labels: str = "exhaustive"  # "exhaustive" | "local" (ImitationConfig.labels)
+    imitation_data: tuple[str, ...] = ()  # label shards on disk (dirs / files / globs, rl.dataset), fitted
+    #   in every imitation round beside the collected states; their val shards join the held-out states
+    init_weights: str | None = None  # start from this checkpoint's weights (fine-tuning; not a resume)
     assign_updates: int = 60
     joint_updates: int = 120
     final_topology: str = "learn"  # stage-3 topology head: "learn" | "all"
@@ -72,6 +78,11 @@ class TrainConfig:
     validate_complexity: tuple[float, ...] = (0.3, 0.7)
     out_dir: str = "."
     env: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def runs_imitation(self) -> bool:
+        """Whether stage 0 runs: episodes to collect, or label shards on disk to fit."""
+        return self.imitation_episodes > 0 or bool(self.imitation_data)
 
 
 def make_vector_env(n_envs: int, env_kwargs: dict[str, Any]) -> SyncVectorEnv:
@@ -142,6 +153,8 @@ class Trainer:
                 self._best = (float(sel["score"]), best, str(sel["at"]), [tuple(x) for x in sel["scores"]])
         else:
             self.policy = DualGraphPolicy(policy_cfg)
+            if train.init_weights:
+                self._init_weights(train.init_weights)
         self.device = resolve_device(train.device)
         self.policy.to(self.device)
         if ppo_cfg.baseline == "shared":
@@ -154,6 +167,18 @@ class Trainer:
         self._reseed()
         self.history: dict[str, list] = {s: [] for s in STAGES}
         self.selection: dict[str, Any] | None = None  # stage 3's model selection, once it ran (see rl())
+
+    def _init_weights(self, path: str) -> None:
+        """Load the weights of the policy checkpoint ``path`` into the new policy (same architecture; the
+        configured head modes stay). Another architecture raises a ``CheckpointError`` naming the file."""
+        from dualgraph.nn.checkpoint import CheckpointError
+
+        state = DualGraphPolicy.from_checkpoint(path).state_dict()
+        try:
+            self.policy.load_state_dict(state)
+        except RuntimeError as e:
+            why = str(e).splitlines()[0]
+            raise CheckpointError(path, f"init_weights: not this model's architecture ({why})") from None
 
     def _reseed(self) -> None:
         """Re-seed the envs (and the group collector's scenario seeds) from the trainer's numpy generator:
@@ -228,6 +253,9 @@ class Trainer:
             epochs=tc.imitation_epochs,
             jobs=tc.imitation_jobs,
             labels=tc.imitation_labels,
+            dagger_epochs=tc.imitation_dagger_epochs,
+            threads=tc.imitation_threads,
+            lr=tc.imitation_lr,
         )
         bar = self._bar(1 + cfg.rounds, "stage 0: imitation of the strong oracle", unit="round")
 
@@ -238,9 +266,34 @@ class Trainer:
         def phase_bar(total: int, desc: str, unit: str):  # labelling (episodes) / fitting (epochs)
             return self._bar(total, f"stage 0: {desc}", leave=False, unit=unit)
 
+        extra: list = []
+        extra_val: list = []
+        if tc.imitation_data:
+            from dualgraph.rl.dataset import load_dataset
+
+            extra, metas = load_dataset(tc.imitation_data, "train")
+            extra_val, vmetas = load_dataset(tc.imitation_data, "val")
+            log.info(
+                "imitation data: %d train shards (%d states), %d val shards (%d states) from %s",
+                len(metas),
+                sum(len(e) for e in extra),
+                len(vmetas),
+                sum(len(e) for e in extra_val),
+                ", ".join(tc.imitation_data),
+            )
         self._set_modes(tc.final_topology, tc.final_split)  # DAgger rounds play the final heads
         hist = imitate(
-            self.policy, tc.env, cfg, self.np_rng, self.gen, TRAIN_SEED_LIMIT, self.log, progress, phase_bar
+            self.policy,
+            tc.env,
+            cfg,
+            self.np_rng,
+            self.gen,
+            TRAIN_SEED_LIMIT,
+            self.log,
+            progress,
+            phase_bar,
+            extra=extra,
+            extra_val=extra_val,
         )
         bar.close()
         return hist
@@ -369,7 +422,7 @@ class Trainer:
             if stage in self.done_stages:
                 continue
             if stage == "imitate":
-                if tc.imitation_episodes <= 0:
+                if not tc.runs_imitation:
                     continue  # the paper's recipe: not a stage of it (not recorded as done)
                 self.history[stage] = self.imitate()
             elif stage == "pretrain":

@@ -269,7 +269,11 @@ class Timeline(TimelineState):
             if stop_at_epoch and finishes and self._passed_epoch(s_next, a_next):
                 self._candidate, self._dirty = cand, True
                 return False
-            if cand is not None and s_next <= a_next and not (stop_at_epoch and a_next == s_next and finishes):
+            if (
+                cand is not None
+                and s_next <= a_next
+                and not (stop_at_epoch and a_next == s_next and finishes)
+            ):
                 # ---- commit sensing of task m by UAV i at S (eq. eqTaskStartTimeEn). In epoch mode with a
                 # finish known, a block arriving at the same instant is computed first: the finish is at
                 # most that instant (an epoch at t pauses before any sensing start at t), and the arrival
