@@ -63,11 +63,12 @@ def parse_groups(text):
 
 def methods(policies, group, no_local, evals):
     out = [("heft_all", make_method("heft_all"))]
-    if group not in no_local:
+    if group not in no_local and "all" not in no_local:
         out.append(("local_search", LocalSearch()))
     for name, pol in policies.items():
         out.append((f"{name}_k1", PolicyMethod(pol)))
-        out.append((f"{name}_search{evals}", Learned(pol, evals)))
+        if evals > 0:
+            out.append((f"{name}_search{evals}", Learned(pol, evals)))
     return out
 
 
@@ -138,8 +139,8 @@ def main(argv=None):
         "--checkpoints", nargs="+", default=["shipped=checkpoints/default.pt"], metavar="NAME=PATH"
     )
     ap.add_argument("--groups", default="5x1-6:60,10x20:20,20x50:20")
-    ap.add_argument("--no-local", nargs="*", default=["50x100"], help="groups without local_search")
-    ap.add_argument("--evals", type=int, default=1000, help="the learned search's budget (simulations)")
+    ap.add_argument("--no-local", nargs="*", default=["50x100"], help="groups without local_search ('all')")
+    ap.add_argument("--evals", type=int, default=1000, help="the learned search's budget (0: no search rows)")
     ap.add_argument("--seed0", type=int, default=10_000_000)
     ap.add_argument("--complexity", type=float, default=0.3)
     ap.add_argument("--out", default="results/sizes")

@@ -1,6 +1,6 @@
 """Train the dual-graph policy in three stages, then evaluate it against the baselines on the test seeds.
 
-    python scripts/train.py                       # default budget (17 min on 2 cores: 1,012 s measured)
+    python scripts/train.py                       # default budget (13 min on 2 cores: 765 s measured)
     python scripts/train.py train=quick           # smoke test (24 s on 2 cores, measured)
     python scripts/train.py model=gnn split=mean  # ablations are config choices
     python scripts/train.py resume=outputs/.../checkpoint.pt

@@ -69,7 +69,8 @@ def test_every_baseline_name_has_a_config():
 
 def test_a_sweep_variant_with_the_default_recipe_trains_what_train_py_composes():
     """``variants.<name>.recipe: default`` in a sweep (which composes the paper recipe) gives the same model,
-    algo and train settings as ``scripts/train.py`` with its defaults (recipe=default, train=default)."""
+    algo and train settings as ``scripts/train.py`` with the default recipe at the budget the committed
+    experiment results were trained with (recipe=default, train=short: ``bench.recipe_train``)."""
     import importlib.util
 
     from dualgraph.experiments import Variant
@@ -77,7 +78,7 @@ def test_a_sweep_variant_with_the_default_recipe_trains_what_train_py_composes()
     spec = importlib.util.spec_from_file_location("benchmark", CONFIGS.parent / "scripts" / "benchmark.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    ref, exp = composed(), composed("experiment=completion")
+    ref, exp = composed("train=short"), composed("experiment=completion")
     assert exp.recipe_name == "paper"
     variant = Variant.from_dict("default", OmegaConf.to_container(exp.variants.default))
     got = bench.variant_config(exp, variant)

@@ -1,7 +1,7 @@
 # @package _global_
 # The default recipe (beyond the paper; README "Learning"): the paper's networks with HEFT-style pair
 # features and a split head that starts from the aware rule, warm-started by imitation of the strong oracle
-# (DAgger, soft labels), then the predictor stage and joint PPO with a shared (same-scenario group) baseline,
+# (DAgger, soft labels), then the predictor stage and (train=short only) joint PPO with a shared baseline,
 # log-probs on the acting rows only, and model selection that also scores the imitation weights.
 # `recipe=paper` restores the paper's recipe.
 recipe_name: default
