@@ -118,7 +118,10 @@ def resumable(checkpoint: Path, train: Any, ppo_cfg: Any) -> bool:
     except CheckpointError:
         return False
     want = json.loads(json.dumps({"train": dataclasses.asdict(train), "ppo": dataclasses.asdict(ppo_cfg)}))
-    got = {"train": cfg.get("train", {}), "ppo": cfg.get("ppo", {})}
+    got = {"train": dict(cfg.get("train", {})), "ppo": cfg.get("ppo", {})}
+    # the run folder is not a setting (checkpoints record only its name): the checkpoint is in it anyway
+    want["train"].pop("out_dir", None)
+    got["train"].pop("out_dir", None)
     return got == want
 
 

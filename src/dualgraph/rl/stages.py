@@ -210,7 +210,8 @@ class Trainer:
             torch_gen=self.gen,
             np_rng=self.np_rng,
             config={
-                "train": asdict(self.tc),
+                # the run folder by its name only: a checkpoint names no path of the machine that wrote it
+                "train": {**asdict(self.tc), "out_dir": os.path.basename(os.path.normpath(self.tc.out_dir))},
                 "policy": asdict(self.policy.config),
                 "ppo": asdict(self.ppo_cfg),
             },
