@@ -31,6 +31,7 @@ from collections import defaultdict  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import torch  # noqa: E402
+from bench_quality_time import Learned, parse_groups  # noqa: E402  (this folder: the groups and the search)
 
 from dualgraph.baselines import make_method  # noqa: E402
 from dualgraph.baselines.oracle import LocalSearch  # noqa: E402
@@ -38,27 +39,8 @@ from dualgraph.evaluation.seeds import scenario_for_seed  # noqa: E402
 from dualgraph.evaluation.stats import ci  # noqa: E402
 from dualgraph.nn.method import PolicyMethod  # noqa: E402
 from dualgraph.nn.policy import DualGraphPolicy  # noqa: E402
-from dualgraph.nn.search import learned_search  # noqa: E402
 from dualgraph.physics.objective import objective  # noqa: E402
 from dualgraph.physics.timeline import simulate  # noqa: E402
-
-
-class Learned:
-    def __init__(self, policy, evals):
-        self.policy, self.evals = policy, evals
-
-    def decide(self, scenario, timeline=None):
-        return learned_search(self.policy, scenario, timeline, max_evals=self.evals, own=False).decision
-
-
-def parse_groups(text):
-    out = []
-    for part in text.split(","):
-        size, count = part.split(":")
-        n, ms = size.split("x")
-        lo, _, hi = ms.partition("-")
-        out.append((size, int(n), tuple(range(int(lo), int(hi or lo) + 1)), int(count)))
-    return out
 
 
 def methods(policies, group, no_local, evals):
@@ -68,7 +50,7 @@ def methods(policies, group, no_local, evals):
     for name, pol in policies.items():
         out.append((f"{name}_k1", PolicyMethod(pol)))
         if evals > 0:
-            out.append((f"{name}_search{evals}", Learned(pol, evals)))
+            out.append((f"{name}_search{evals}", Learned(pol, max_evals=evals, own=False)))
     return out
 
 

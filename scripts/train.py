@@ -67,6 +67,17 @@ def preflight(cfg: DictConfig) -> None:
         resolve_device(cfg.get("device", "cpu"))
     except ValueError as exc:  # e.g. cuda without a GPU
         fail(str(exc))
+    init = cfg.train.get("init_weights")
+    if init:
+        from dualgraph.nn.policy import DualGraphPolicy
+
+        try:  # the same architecture as the model group: checked here, not after the labels are loaded
+            DualGraphPolicy(instantiate(cfg.model)).load_state_dict(
+                DualGraphPolicy.from_checkpoint(init).state_dict()
+            )
+        except Exception as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            fail(f"train.init_weights: {init}: not a checkpoint of this model ({first})")
     if cfg.resume is not None:
         from dualgraph.rl.checkpoint import load_checkpoint
 

@@ -191,3 +191,14 @@ def test_train_config_names_bad_dataset_keys(key, value, why):
     with pytest.raises(ValidationError, match=why) as e:
         check_train({key: value})
     assert e.value.field.startswith(f"train.{key}")
+
+
+def test_train_refuses_init_weights_of_another_model_in_one_line(tmp_path):
+    """``train.init_weights`` of another architecture (the paper recipe's checkpoint under the default
+    recipe's model) exits 2 with one line before any work."""
+    paper = ROOT / "checkpoints" / "paper.pt"
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "progress=false",
+           f"train.init_weights={paper}", f"hydra.run.dir={tmp_path}"]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and "train.init_weights" in lines[0], p.stderr[-2000:]

@@ -261,6 +261,11 @@ def check_train(data: Any, name: str = "train") -> dict:
     for i, src in enumerate(out.get("imitation_data") or ()):
         if not glob.glob(src):
             raise ValidationError(f"{name}.imitation_data[{i}]", f"matches no file or directory: {src!r}")
+    if out.get("imitation_data"):
+        from dualgraph.rl.dataset import read_meta, shard_paths
+
+        for path in shard_paths(out["imitation_data"]):  # a file that is not a shard: named here, not mid-run
+            read_meta(path)
     return out
 
 

@@ -48,7 +48,7 @@ import numpy as np
 from dualgraph.evaluation.files import atomic_write
 from dualgraph.evaluation.seeds import TRAIN_SEED_LIMIT
 from dualgraph.physics.errors import ValidationError
-from dualgraph.rl.imitation import LABELS, Labelled
+from dualgraph.rl.imitation import LABELS, Labelled, by_shape
 
 SHARD_FORMAT = 1
 SPLITS = ("train", "val")
@@ -270,17 +270,9 @@ def shard_paths(sources: Iterable[str], split: str = "train") -> list[str]:
 def load_dataset(sources: Sequence[str], split: str = "train") -> tuple[list[Labelled], list[dict]]:
     """Every ``split`` shard under ``sources``, grouped by observation shape (one :class:`Labelled` per
     padded size, the unit of a training batch: see :func:`dualgraph.rl.imitation.fit`), and their metas."""
-    groups: dict[tuple, Labelled] = {}
-    metas = []
+    parts, metas = [], []
     for p in shard_paths(sources, split):
         data, meta = read_shard(p)
+        parts.append(data)
         metas.append(meta | {"path": p})
-        if len(data):
-            key = shape_key(data.obs[0])
-            groups[key] = groups[key] + data if key in groups else data
-    return list(groups.values()), metas
-
-
-def shape_key(obs: dict[str, np.ndarray]) -> tuple:
-    """The shapes of an observation's arrays (states of one key stack into one batch)."""
-    return tuple(sorted((k, np.shape(v)) for k, v in obs.items()))
+    return by_shape(parts), metas
