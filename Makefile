@@ -21,9 +21,11 @@ $(STAMP): pyproject.toml
 train: $(STAMP)
 	$(PY) scripts/train.py
 
+# TEST_JOBS: pytest-xdist workers (default: one per core; TEST_JOBS=0 runs the suite in this process).
+TEST_JOBS ?= auto
 test: lint
 	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --quiet --site-dir $(SITE)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_JOBS)
 
 # Static checks only (no tests): ruff (lint, with the complexity limit, and format), the import-layer
 # contracts (pyproject [tool.importlinter]) and mypy on the packages of pyproject [tool.mypy] `files`.

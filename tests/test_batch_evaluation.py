@@ -267,3 +267,49 @@ def test_local_search_beyond_bit_masks_equals_python():
     a = local_assignment_values(sc, evaluator="batch", **kw)
     b = local_assignment_values(sc, evaluator="python", **kw)
     assert a[0] == b[0] and a[2] == b[2] and np.array_equal(a[1], b[1], equal_nan=True)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_scoring_ahead_changes_no_evaluation_and_saves_batches(seed, monkeypatch):
+    """Scoring the descents ahead in lockstep (several starts; refinements of 2 sweeps) only moves work into
+    fewer batches: the assignment, Q and simulation count are those of the search without it."""
+    import dualgraph.baselines.oracle as oracle
+
+    rng = np.random.default_rng(seed)
+    sc = generate_scenario(rng, 4, 6, 0.4)
+    starts = [rng.integers(0, 4, 6).tolist() for _ in range(2)]
+    calls = {"n": 0}
+    scores = oracle._Scorer.scores
+
+    def counted(self, assigns, rate_idx=None):
+        calls["n"] += 1
+        return scores(self, assigns, rate_idx)
+
+    monkeypatch.setattr(oracle._Scorer, "scores", counted)
+    ahead = local_assignment_values(sc, starts=starts, refine=2)
+    with_ahead = calls["n"]
+    calls["n"] = 0
+    monkeypatch.setattr(oracle._LocalSearch, "ahead", lambda self, fronts, sweeps: None)
+    plain = local_assignment_values(sc, starts=starts, refine=2)
+    assert ahead[0] == plain[0] and ahead[2] == plain[2]
+    assert np.array_equal(ahead[1], plain[1], equal_nan=True)
+    assert with_ahead < calls["n"]
+
+
+def test_dense_and_sparse_rate_row_lookups_agree(monkeypatch):
+    """Few pending tasks: RuleRates looks rows up in a dense (i, mask) table; the same rows as the sparse
+    lookup of larger cases."""
+    import dualgraph.physics.timeline.batch as batch
+
+    sc = generate_scenario(np.random.default_rng(5), 4, 6, 0.5)
+    topo, rows = STRONG_RULE.table(sc)
+    table = RuleTable(topo, rows)
+    assigns = np.random.default_rng(6).integers(0, 4, (40, 6))
+    dense = RuleRates.of_table(TransmitterRates(sc, topo), table, range(6))
+    assert dense._dense is not None
+    monkeypatch.setattr(batch, "_DENSE_MAX", 0)
+    sparse = RuleRates.of_table(TransmitterRates(sc, topo), table, range(6))
+    assert sparse._dense is None
+    for part in (assigns[:25], assigns):  # a second call: some rows known, some new
+        a, b = dense.many(part), sparse.many(part)
+        assert np.array_equal(dense.matrix[a], sparse.matrix[b])

@@ -183,7 +183,7 @@ def test_trainer_fits_disk_data_from_init_weights(tmp_path):
     "key,value,why",
     [("imitation_data", ["/nonexistent/labels"], "matches no file"),
      ("init_weights", "/nonexistent.pt", "no such"),
-     ("imitation_dagger_epochs", 0, "integer"), ("imitation_lr", 0.0, "")],
+     ("imitation_dagger_epochs", 0, "integer"), ("imitation_lr", 0.0, r"in \(0, 1\]")],
 )  # fmt: skip
 def test_train_config_names_bad_dataset_keys(key, value, why):
     from dualgraph.experiments.configs import check_train

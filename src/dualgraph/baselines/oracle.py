@@ -396,11 +396,14 @@ def local_assignment_values(
     job = _job(scenario, timeline, rule, w_success, w_time)
     search = _LocalSearch(job, _Scorer(job, evaluator), budget)
     firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
-    for cur in dict.fromkeys(firsts):  # each distinct start once, in order
+    distinct = list(dict.fromkeys(firsts))
+    if budget.unlimited and len(distinct) > 1 and len(job.pending) <= 62:  # the starts' descents in lockstep
+        search.ahead([(cur, job.pending) for cur in distinct], max_sweeps)
+    for cur in distinct:  # each distinct start once, in order
         search.descend(cur, max_sweeps, job.pending)
     if refine and len(job.pending) > 1:
         if budget.unlimited:
-            search.score_ahead()
+            search.score_ahead(refine)
         for m in job.pending:
             others = [k for k in job.pending if k != m]
             for i in range(scenario.n_uavs):
@@ -492,17 +495,45 @@ class _LocalSearch:
         """The first evaluated assignment with ``Y_m = i`` of the least ``(-objective, makespan)``."""
         return self.best_at[(m, i)][1]
 
-    def score_ahead(self) -> None:
-        """Score ahead, in one batch, the first sweep of every (m, i) refinement from its start as it is
-        now (most starts coincide); the refinements then run in order as before and ``seen`` (what they
-        evaluate, in order) is unchanged: scoring ahead only moves work into fewer batches."""
-        pending, ahead = self.job.pending, {}
+    def score_ahead(self, sweeps: int = 1) -> None:
+        """Score ahead the refinements of ``sweeps`` sweeps: every (m, i) from its start as it is now (most
+        starts coincide), the other tasks free (:meth:`ahead`)."""
+        pending, fronts = self.job.pending, []
         for m in pending:
             others = [k for k in pending if k != m]
-            for i in range(self.n):
-                ahead.update(dict.fromkeys(self.moves(self.best_with(m, i), others)))
-        if len(ahead) <= _AHEAD:
-            self.score(list(ahead))
+            fronts.extend((self.best_with(m, i), others) for i in range(self.n))
+        self.ahead(fronts, sweeps)
+
+    def ahead(self, fronts: Sequence[tuple[tuple[int, ...], Sequence[int]]], sweeps: int) -> None:
+        """Score ahead, one batch per level, what :meth:`descend` of ``sweeps`` sweeps will evaluate from
+        each ``(start, free tasks)`` of ``fronts`` in lockstep: the starts, then level 0 their first sweep's
+        moves, then, from the move each descent takes on those scores (the first strictly better one, as
+        :meth:`descend`), the next sweep's (the last level: the final sweep around the descent's end). The
+        descents then run in order as before and ``seen`` (what they evaluate, in order) is unchanged: a
+        descent whose start has moved since scores its own moves; scoring ahead only moves work into fewer
+        batches."""
+        scored = self.scored
+        self.score(list(dict.fromkeys(f[0] for f in fronts)))
+        alive = [(cur, free, scored[cur]) for cur, free in fronts]
+        for _ in range(sweeps + 1):
+            if not alive:
+                return
+            cands: dict[tuple[int, ...], None] = {}
+            for cur, free, _ in alive:
+                cands.update(dict.fromkeys(self.moves(cur, free)))
+            if len(cands) > _AHEAD:
+                return
+            self.score(list(cands))
+            nxt = []
+            for cur, free, best in alive:
+                move = None
+                for a in self.moves(cur, free):
+                    v = scored[a]
+                    if v < best:
+                        best, move = v, a
+                if move is not None:
+                    nxt.append((move, free, best))
+            alive = nxt
 
 
 def _row_values(

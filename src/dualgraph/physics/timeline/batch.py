@@ -120,6 +120,9 @@ class RuleTable:
         self.arrays = store.arrays()
 
 
+_DENSE_MAX = 1 << 20  # RuleRates: largest N 2^P of the dense (i, mask) table (8 MiB of row ids)
+
+
 class RuleRates:
     """Rate rows per transmitter, keyed by the pending tasks it senses, for assignments under one rule:
     ``allocate`` on the pending loads of a whole decision gives UAV i's out-links rates that depend only on
@@ -142,6 +145,9 @@ class RuleRates:
         self._masks: dict[tuple[int, int], int] = {}
         self._buf = np.zeros((64, n_uavs))
         self._n = 0
+        p = len(self.pending)  # few pending tasks: row ids by (i, mask) in a dense table (-1: not computed)
+        small = batch is not None and n_uavs << p <= _DENSE_MAX
+        self._dense = np.full((n_uavs, 1 << p), -1, dtype=np.int64) if small else None
 
     @classmethod
     def of_table(cls, rates: TransmitterRates, table: RuleTable, pending) -> RuleRates:
@@ -193,6 +199,8 @@ class RuleRates:
         sub = assigns[:, list(self.pending)]  # [K, P]
         bits = np.left_shift(1, np.arange(p, dtype=np.int64))
         masks = ((sub[:, :, None] == np.arange(n)[None, None, :]) * bits[None, :, None]).sum(axis=1)  # [K, N]
+        if self._dense is not None:
+            return self._dense_ids(masks)
         if self.batch is not None and p + n.bit_length() <= 62:  # one key per (i, mask): mask N + i
             keys, inv = np.unique(masks * n + np.arange(n, dtype=np.int64)[None, :], return_inverse=True)
             pairs = [(kk % n, kk // n) for kk in keys.tolist()]
@@ -211,6 +219,22 @@ class RuleRates:
                 flat.append(self._by_mask(i, mk) if r is None else r)
         out[:] = np.asarray(flat, dtype=np.int64).reshape(k, n)
         return out
+
+    def _dense_ids(self, masks: np.ndarray) -> np.ndarray:
+        """:meth:`many`'s row ids by the dense table; the keys not computed yet (in increasing ``mask N + i``,
+        the order of the sparse path) in one :attr:`batch` call."""
+        dense, n = self._dense, self.n_uavs
+        assert dense is not None and self.batch is not None
+        cols = np.arange(n, dtype=np.int64)[None, :]
+        ids = dense[cols, masks]
+        miss = ids < 0
+        if miss.any():
+            keys = np.unique(masks[miss] * n + np.broadcast_to(cols, masks.shape)[miss])
+            tx, mk = keys % n, keys // n
+            for i, m, vec in zip(tx.tolist(), mk.tolist(), self.batch(tx, mk), strict=True):
+                dense[i, m] = self._masks[(i, m)] = self._store(("mask", i, m), vec)  # type: ignore[arg-type]
+            ids = dense[cols, masks]
+        return ids
 
     def _tasks(self, mask: int) -> tuple[int, ...]:
         return tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
