@@ -121,6 +121,7 @@ class RuleTable:
 
 
 _DENSE_MAX = 1 << 20  # RuleRates: largest N 2^P of the dense (i, mask) table (8 MiB of row ids)
+_PREFILL = 1 << 9  # RuleRates: up to this N 2^P, the first lookup computes every row of the table
 
 
 class RuleRates:
@@ -222,14 +223,19 @@ class RuleRates:
 
     def _dense_ids(self, masks: np.ndarray) -> np.ndarray:
         """:meth:`many`'s row ids by the dense table; the keys not computed yet (in increasing ``mask N + i``,
-        the order of the sparse path) in one :attr:`batch` call."""
+        the order of the sparse path) in one :attr:`batch` call: those of ``masks``, or, in a table of at most
+        :data:`_PREFILL` keys, all of them (a search at this size reaches most of them; one call instead of
+        one per batch)."""
         dense, n = self._dense, self.n_uavs
         assert dense is not None and self.batch is not None
         cols = np.arange(n, dtype=np.int64)[None, :]
         ids = dense[cols, masks]
         miss = ids < 0
         if miss.any():
-            keys = np.unique(masks[miss] * n + np.broadcast_to(cols, masks.shape)[miss])
+            if dense.size <= _PREFILL:  # a small table: every row not computed yet, in one call
+                keys = np.flatnonzero(dense.T.reshape(-1) < 0)  # key mask N + i: row-major over (mask, i)
+            else:
+                keys = np.unique(masks[miss] * n + np.broadcast_to(cols, masks.shape)[miss])
             tx, mk = keys % n, keys // n
             for i, m, vec in zip(tx.tolist(), mk.tolist(), self.batch(tx, mk), strict=True):
                 dense[i, m] = self._masks[(i, m)] = self._store(("mask", i, m), vec)  # type: ignore[arg-type]
