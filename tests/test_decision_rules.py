@@ -76,6 +76,7 @@ def test_from_dict_without_scenario_keeps_a_self_pair_for_validate_to_name(sc):
      (_doc(topology=[[0, 1], 3]), "topology[1]", "must be a pair [i, j], got 3"),
      (_doc(topology=[[0.5, 1]]), "topology[0][0]", "must be an integer, got 0.5"),
      (_doc(topology=[[0, -2]]), "topology[0][1]", "must be >= 0, got -2"),
+     (_doc(topology=[[-1, 0]]), "topology[0][0]", "must be >= 0, got -1"),
      (_doc(split="x"), "split", "must be a list, got str"),
      (_doc(split=[{"0": 1.0}, [1]]), "split[1]", "must be an object {uav: fraction}, got [1]"),
      (_doc(split=[{"00": 1.0}]), "split[0]", "key '00' is not a UAV index (0, 1, 2, ...)"),

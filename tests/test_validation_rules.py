@@ -3,6 +3,8 @@ the reason, and each accepted value comes back in its checked type."""
 
 from __future__ import annotations
 
+from decimal import Decimal
+
 import numpy as np
 import pytest
 
@@ -91,6 +93,8 @@ def test_mapping_names_unknown_and_missing_keys_with_their_path():
     assert _error(require_mapping, d, "", ("a",), ("c", "d")) == ("b", "unknown key (allowed: a, c, d)")
     assert _error(require_mapping, {1: 0}, "f", (), ("a",)) == ("f.1", "unknown key (allowed: a)")
     assert _error(require_mapping, {"x y": 0}, "", ("a",), ()) == ("x y", "unknown key (allowed: a)")
+    key = Decimal("1.5")  # a key that is not a string is named by its repr, not its str
+    assert _error(require_mapping, {key: 0}, "f", (), ()) == ("f.Decimal('1.5')", "unknown key (allowed: )")
     assert _error(require_mapping, {"a": 1}, "f", ("a", "c")) == ("f.c", "is required")
     assert _error(require_mapping, {}, "", ("a",), ()) == ("a", "is required")
 
