@@ -17,8 +17,10 @@ from dualgraph.physics.allocation import allocate
 from dualgraph.physics.allocation import arrays as ala
 from dualgraph.physics.allocation import kkt as alk
 from dualgraph.physics.channel import LN2, pmin_derivative
-from dualgraph.physics.decision import mean_split_decision
+from dualgraph.physics.decision import Decision, mean_split_decision
+from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import generate_scenario
+from dualgraph.physics.scenario import TaskCol
 
 EPS = np.finfo(float).eps
 N0, R_MIN = 0.018, 0.1
@@ -154,3 +156,49 @@ def test_split_matrix_adds_repeated_entries():
     dec = Decision(assign=(0, 2), topology=((0, 1),), split=(((0, 0.25), (1, 0.5), (0, 0.25)), ((2, 1.0),)))
     assert dec.split_matrix(3).tolist() == [[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]
     assert al._split_matrix(dec, 3).tolist() == [[0.5, 0.5, 0.0], [0.0, 0.0, 1.0]]
+
+
+_OK = ((0, 1.0),)
+
+
+@pytest.mark.parametrize(
+    "assign, topology, split, field, reason",
+    [((0, 1), (), (_OK, _OK), "decision", "needs 3 assign entries and split rows, got 2 / 2"),
+     ((0, 1, 2), (), (_OK, _OK), "decision", "needs 3 assign entries and split rows, got 3 / 2"),
+     ((0, 1, -1), (), (_OK,) * 3, "decision.assign[2]", "must be >= 0, got -1"),
+     ((0, 1, 4), (), (_OK,) * 3, "decision.assign[2]", "must be < 4, got 4"),
+     ((0, 1, 2), ((0, 1, 2),), (_OK,) * 3, "decision.topology[0]", "must be a pair (i, j), got (0, 1, 2)"),
+     ((0, 1, 2), ((0, 1), 1), (_OK,) * 3, "decision.topology[1]", "must be a pair (i, j), got 1"),
+     ((0, 1, 2), ((-1, 1),), (_OK,) * 3, "decision.topology[0][0]", "must be >= 0, got -1"),
+     ((0, 1, 2), ((4, 1),), (_OK,) * 3, "decision.topology[0][0]", "must be < 4, got 4"),
+     ((0, 1, 2), ((0, -1),), (_OK,) * 3, "decision.topology[0][1]", "must be >= 0, got -1"),
+     ((0, 1, 2), ((0, 4),), (_OK,) * 3, "decision.topology[0][1]", "must be < 4, got 4"),
+     ((0, 1, 2), (), (_OK, _OK, 5), "decision.split[2]", "must be a sequence of (j, x) pairs, got 5"),
+     ((0, 1, 2), (), (_OK, _OK, ((1,),)), "decision.split[2]", "must hold (j, x) pairs, got (1,)"),
+     ((0, 1, 2), (), (_OK, _OK, (7,)), "decision.split[2]", "must hold (j, x) pairs, got 7"),
+     ((0, 1, 2), (), (_OK, _OK, ((4, 1.0),)), "decision.split[2].4", "must be < 4, got 4"),
+     ((0, 1, 2), (), (_OK, _OK, ((-1, 1.0),)), "decision.split[2].-1", "must be >= 0, got -1"),
+     ((0, 1, 2), (), (_OK, _OK, ((2, "a"),)), "decision.split[2].2", "must be a number, got 'a'"),
+     ((0, 1, 2), (), (_OK, _OK, ((2, math.nan),)), "decision.split[2].2", "must be finite, got nan")],
+)  # fmt: skip
+def test_allocate_names_a_bad_decision_entry(assign, topology, split, field, reason):
+    """allocate's own input check (the numpy path's; a decision need not be validated first): the entry
+    and the reason, exactly."""
+    sc = generate_scenario(np.random.default_rng(0), 4, 3, 0.5)
+    with pytest.raises(ValidationError) as e:
+        allocate(sc, Decision(assign, topology, split))
+    assert (e.value.field, e.value.reason) == (field, reason)
+
+
+def test_link_loads_of_a_decision_without_split_entries_are_zero():
+    """eq. eqLinkDataAmount with empty split rows (nothing computed anywhere): no data on any pair."""
+    from dualgraph.physics.allocation import link_loads
+
+    sc = generate_scenario(np.random.default_rng(0), 4, 3, 0.5)
+    assert not link_loads(sc, Decision((0, 1, 2), sc.candidate_pairs, ((), (), ()))).any()
+    split = (((1, 0.25), (0, 0.75)), ((2, 1.0),), ((0, 0.5),))
+    d = link_loads(sc, Decision((0, 1, 1), sc.candidate_pairs, split))
+    data = sc.task_array[:, TaskCol.DATA]
+    want = np.zeros((4, 4))
+    want[0, 1], want[1, 2], want[1, 0] = 0.25 * data[0], data[1], 0.5 * data[2]
+    assert np.allclose(d, want, rtol=1e-12)

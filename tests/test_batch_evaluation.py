@@ -313,3 +313,64 @@ def test_dense_and_sparse_rate_row_lookups_agree(monkeypatch):
     for part in (assigns[:25], assigns):  # a second call: some rows known, some new
         a, b = dense.many(part), sparse.many(part)
         assert np.array_equal(dense.matrix[a], sparse.matrix[b])
+
+
+def test_hold_many_passes_its_arguments_through():
+    """hold_many's arguments each reach the evaluation: the timeline's own flight model (not the default)
+    when a timeline is given, the given rates (not allocate's), finish times on request only, the
+    allocator's name, the default constant flight model at t = 0."""
+    from dualgraph.physics.timeline import hold
+    from dualgraph.physics.timeline.batch import hold_many
+
+    rng = np.random.default_rng(11)
+    sc = generate_scenario(rng, 4, 5, 0.5)
+    decs = [_random_decision(sc, rng) for _ in range(3)]
+    tl = _mid_state(sc, rng, "trapezoid", 1)
+    res = hold_many(sc, tl, decs, w=W)
+    assert res.finish is None
+    for k, d in enumerate(decs):
+        assert res.makespan[k] == pytest.approx(hold(sc, tl, d).makespan, rel=1e-9)
+    slow = [{lk: 0.5 * r for lk, r in allocate(sc, pending_loads(d, range(5))).rates.items()} for d in decs]
+    res = hold_many(sc, None, decs, w=W, rates=slow, finish=True)
+    assert res.finish is not None and res.finish.shape == (3, 5)
+    for k, d in enumerate(decs):
+        out = hold(sc, None, d, rates=slow[k])
+        assert res.makespan[k] == pytest.approx(out.makespan, rel=1e-9)
+        assert res.finish[k].tolist() == pytest.approx(list(out.finish), rel=1e-9)
+    at0 = hold_many(sc, None, decs, w=W)
+    assert at0.makespan.tolist() == pytest.approx([hold(sc, None, d).makespan for d in decs], rel=1e-9)
+    with pytest.raises(ValueError, match="nope"):
+        hold_many(sc, None, decs, w=W, allocator="nope")
+
+
+def test_rule_rates_without_a_batch_function_and_the_ranking_order():
+    """RuleRates on a per-key row function only (the allocators without compiled rates) looks rows up by
+    mask one at a time: the same rows as the batched lookup; BatchResult.order ranks by objective, then
+    makespan, then index."""
+    from dualgraph.physics.timeline.batch import BatchResult
+
+    sc = generate_scenario(np.random.default_rng(12), 4, 5, 0.5)
+    topo, rows = STRONG_RULE.table(sc)
+    table = RuleTable(topo, rows)
+    tr = TransmitterRates(sc, topo)
+    batched = RuleRates.of_table(tr, table, range(5))
+    single = RuleRates(lambda i, tasks: tr.transmitter(i, [(m, rows[m][i]) for m in tasks]), 4, range(5))
+    assigns = np.random.default_rng(13).integers(0, 4, (30, 5))
+    for part in (assigns[:10], assigns):
+        a, b = batched.many(part), single.many(part)  # ids first: matrix grows with the lookups
+        assert np.array_equal(batched.matrix[a], single.matrix[b])
+    assert single._masks and all(v < single._n for v in single._masks.values())
+    obj, span = np.array([1.0, 2.0, 2.0, 2.0]), np.array([5.0, 7.0, 6.0, 6.0])
+    res = BatchResult(obj, span, np.zeros(4), np.zeros(4))
+    assert res.order().tolist() == [2, 3, 1, 0]
+
+
+def test_decisions_without_candidates_and_finish_times_only_on_request():
+    """BatchEvaluator.decisions: no decisions give empty results; finish times only with finish=True."""
+    sc = generate_scenario(np.random.default_rng(14), 3, 4, 0.5)
+    ev = BatchEvaluator(sc)
+    empty = ev.decisions([], W)
+    assert empty.objective.shape == (0,) and empty.makespan.shape == (0,) and empty.finish is None
+    dec = _random_decision(sc, np.random.default_rng(15))
+    assert ev.decisions([dec], W).finish is None
+    assert ev.decisions([dec], W, finish=True).finish.shape == (1, 4)

@@ -28,6 +28,8 @@ def _where(text: str) -> str:
         ('{"NaN": "Infinity", "x": NaN}', 1, 26, "NaN is not JSON"),  # the words inside strings are data
         ("[1,\n\n  1e999]", 3, 3, "overflows a float"),
         ("[0, " + "7" * 401 + "]", 1, 5, "an integer of 401 digits"),
+        ("\n[NaN]", 2, 2, "NaN is not JSON"),  # a newline as the first character counts
+        ("\n\n  [1, NaN]", 3, 7, "NaN is not JSON"),
     ],
 )
 def test_non_finite_and_oversized_numbers_name_line_and_column(text, line, column, reason):
@@ -46,6 +48,9 @@ def test_non_finite_and_oversized_numbers_name_line_and_column(text, line, colum
         # a string value equal to a key is not a key; an escaped key equals its plain spelling
         ('{"v": "k", "k\\u0061": 1, "ka": 2}', 1, 26, "ka"),
         ('[{"a": {}, "b": [{"a": 0}], "a": 1}]', 1, 29, "a"),
+        # strings in an array are values, not keys: a repeated one is no duplicate
+        ('{"k": ["x", "x"], "d": 1, "d": 2}', 1, 27, "d"),
+        ('[["y", "y"], {"e": ["z", "z"], "e": 0}]', 1, 32, "e"),
     ],
 )
 def test_duplicate_keys_name_line_and_column(text, line, column, key):

@@ -265,3 +265,31 @@ def test_decision_round_trip(scenario56):
     assert Decision.from_dict(dec.to_dict(), scenario56) == dec
     x = dec.split_matrix(scenario56.n_uavs)
     assert x.shape == (scenario56.n_tasks, scenario56.n_uavs) and np.allclose(x.sum(1), 1)
+
+
+def test_load_scenario_reads_a_scenario_or_a_case_file_and_names_the_path(tmp_path):
+    """load_scenario: a §9 file, or a case file holding one under "scenario" (and only the case keys); every
+    error names the file, then the field."""
+    import json
+
+    from dualgraph.physics.scenario import load_scenario
+
+    sc = generate_scenario(np.random.default_rng(2), 3, 2, 0.5)
+    doc = sc.to_dict()
+    plain, case, extra, listed, mixed = (tmp_path / f"{k}.json" for k in ("p", "c", "e", "l", "m"))
+    plain.write_text(json.dumps(doc))
+    case.write_text(json.dumps({"scenario": doc, "decision": None, "rates": None}))
+    extra.write_text(json.dumps({"scenario": doc, "notes": 1}))
+    listed.write_text("[1]")
+    mixed.write_text(json.dumps({**doc, "scenario": doc}))  # a scenario with a stray key is not a case file
+    assert load_scenario(plain).to_dict() == doc and load_scenario(case).to_dict() == doc
+
+    def error(path):
+        with pytest.raises(ValidationError) as e:
+            load_scenario(path)
+        return e.value.field, e.value.reason
+
+    assert error(extra) == (f"{extra}: notes", "unknown key (allowed: scenario, decision, rates)")
+    assert error(listed) == (str(listed), "must be an object, got list")
+    field, reason = error(mixed)
+    assert field == f"{mixed}: scenario" and reason.startswith("unknown key (allowed: version, uavs")
