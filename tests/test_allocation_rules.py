@@ -202,3 +202,55 @@ def test_link_loads_of_a_decision_without_split_entries_are_zero():
     want = np.zeros((4, 4))
     want[0, 1], want[1, 2], want[1, 0] = 0.25 * data[0], data[1], 0.5 * data[2]
     assert np.allclose(d, want, rtol=1e-12)
+
+
+def _stress(seed: int) -> tuple[np.ndarray, alk.Segments]:
+    """1-4 transmitters with 1-6 out-links each: gains 1e-3..1e4, budgets 0.01..40 MHz (``u`` up to ~100)."""
+    rng = np.random.default_rng(seed)
+    n_tx = int(rng.integers(1, 5))
+    seg = np.repeat(np.arange(n_tx), rng.integers(1, 7, n_tx))
+    g = np.exp(rng.uniform(np.log(1e-3), np.log(1e4), len(seg)))
+    return g, alk.Segments(seg, np.exp(rng.uniform(np.log(0.01), np.log(40.0), n_tx)), np.ones(n_tx))
+
+
+def test_kkt_iterations_converge_in_few_steps(monkeypatch):
+    """Newton converges quadratically from the documented starts: on 300 stress instances the joint
+    iteration needs at most 12 evaluations of ``stationarity`` (measured: 11) and the safeguarded nested
+    search at most 45 (measured: 40); in the usual regime ``R_min << b`` (``u`` < 0.01 on every link) the
+    joint one needs at most 3 (its docstring: 2-3). A start or step that is off still converges, but slowly:
+    this is what tells it apart. Both give the same optimum (1e-12)."""
+    calls, depth, orig = [0], [0], alk.stationarity
+
+    def counted(ell):
+        calls[0] += depth[0] == 0  # top-level calls: stationarity recurses on its small entries
+        depth[0] += 1
+        try:
+            return orig(ell)
+        finally:
+            depth[0] -= 1
+
+    monkeypatch.setattr(alk, "stationarity", counted)
+    joint = alk.kkt_joint
+    worst = {"joint": 0, "nested": 0}
+    for seed in range(300):
+        g, sg = _stress(seed)
+        calls[0] = 0
+        b = joint(g, sg, N0, R_MIN)
+        assert b is not None
+        worst["joint"] = max(worst["joint"], calls[0])
+        calls[0] = 0
+        full, messages = alk.kkt_bandwidth(g, sg, N0, R_MIN)  # the joint iteration, not the nested search
+        assert messages == [] and calls[0] <= 12 and np.array_equal(full, b)
+        with monkeypatch.context() as mp:
+            mp.setattr(alk, "kkt_joint", lambda *a: None)
+            calls[0] = 0
+            nested, messages = alk.kkt_bandwidth(g, sg, N0, R_MIN)
+        worst["nested"] = max(worst["nested"], calls[0])
+        assert messages == [] and np.allclose(nested, b, rtol=1e-12, atol=0)
+    assert worst["joint"] <= 12 and worst["nested"] <= 45, worst
+    for seed in range(50):  # R_min << b: wide budgets, strong links
+        rng = np.random.default_rng(seed)
+        g = np.exp(rng.uniform(np.log(10.0), np.log(1e4), 4))
+        sg = alk.Segments(np.zeros(4, dtype=int), np.array([20.0]), np.ones(1))
+        calls[0] = 0
+        assert joint(g, sg, N0, 1e-4) is not None and calls[0] <= 3, calls[0]

@@ -374,3 +374,25 @@ def test_decisions_without_candidates_and_finish_times_only_on_request():
     dec = _random_decision(sc, np.random.default_rng(15))
     assert ev.decisions([dec], W).finish is None
     assert ev.decisions([dec], W, finish=True).finish.shape == (1, 4)
+
+
+@pytest.mark.parametrize("n, m", [(4, 5), (20, 12)])
+def test_transmitter_rate_batches_equal_one_at_a_time(n, m):
+    """TransmitterRates.many (keys as split rows) and many_masks (keys as bit masks over the pending tasks
+    of a rule table) give each key's row exactly as transmitter() does, on both of allocate's paths."""
+    rng = np.random.default_rng(n + m)
+    sc = generate_scenario(rng, n, m, 0.5)
+    topo, rows = STRONG_RULE.table(sc)
+    tr = TransmitterRates(sc, topo)
+    assert tr.path == ("arrays" if 2 * len(topo) > 96 else "scalar")
+    table = RuleTable(topo, rows)
+    pending = sorted(rng.choice(m, size=m - 2, replace=False).tolist())
+    tx = rng.integers(0, n, 40)
+    masks = rng.integers(0, 1 << len(pending), 40)
+    masks[:3] = 0  # transmitters sensing nothing
+    keys = [(int(i), [(t, rows[t][int(i)]) for a, t in enumerate(pending) if mk >> a & 1])
+            for i, mk in zip(tx, masks, strict=True)]  # fmt: skip
+    want = np.stack([tr.transmitter(i, r) for i, r in keys])
+    assert np.array_equal(tr.many(keys), want)
+    assert np.array_equal(tr.many_masks(tx, masks, pending, table.arrays), want)
+    assert want[3:].any() and tr.many([]).shape == (0, n)

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import json
 import math
 import warnings
 
@@ -195,6 +196,18 @@ def test_executor_flies_the_plan(seed):
     assert ex.makespan == max(ex.finish)
     d = ex.to_dict()
     assert d["makespan"] == ex.makespan and len(d["tasks"]) == sc.n_tasks
+    assert json.loads(json.dumps(d)) == d  # JSON as it stands
+    summary = {"timeline_makespan": ex.timeline_makespan, "completed": ex.completed,
+               "min_separation": ex.min_separation, "max_speed": list(ex.max_speed),
+               "max_accel": list(ex.max_accel), "n_relaxed": ex.n_relaxed}  # fmt: skip
+    assert {k: d[k] for k in summary} == summary
+    for m, task in enumerate(d["tasks"]):
+        assert task == {
+            "start": ex.start[m], "arrive": ex.arrive[m], "sensing_done": ex.sensing_done[m],
+            "finish": ex.finish[m], "n_frames": ex.n_frames[m], "frames": [list(f) for f in ex.frames[m]],
+            "blocks": [b._asdict() for b in ex.blocks[m]],
+        }  # fmt: skip
+        assert task["frames"] and task["blocks"] and set(task["blocks"][0]) >= {"j"}
 
 
 def test_executor_local_split_and_lazy_import():
