@@ -33,7 +33,8 @@ def test_nesting_depth_counts_brackets_outside_strings(text, depth):
 def test_nesting_depth_stops_past_the_limit_and_parse_refuses_deep_text():
     assert nesting_depth("[" * 100, limit=5) == 6
     deep = "[" * (MAX_JSON_DEPTH + 1) + "]" * (MAX_JSON_DEPTH + 1)
-    assert _error(parse_json, deep, "d.json") == ("d.json", f"JSON nested deeper than {MAX_JSON_DEPTH} levels")
+    reason = f"JSON nested deeper than {MAX_JSON_DEPTH} levels"
+    assert _error(parse_json, deep, "d.json") == ("d.json", reason)
     ok = "[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH
     assert nesting_depth(ok) == MAX_JSON_DEPTH and parse_json(ok, "d.json") is not None
 
