@@ -296,19 +296,20 @@ def test_scoring_ahead_changes_no_evaluation_and_saves_batches(seed, monkeypatch
     assert with_ahead < calls["n"]
 
 
-def test_dense_and_sparse_rate_row_lookups_agree(monkeypatch):
-    """Few pending tasks: RuleRates looks rows up in a dense (i, mask) table; the same rows as the sparse
-    lookup of larger cases."""
+@pytest.mark.parametrize("m", [6, 9])
+def test_dense_and_sparse_rate_row_lookups_agree(m, monkeypatch):
+    """Few pending tasks: RuleRates looks rows up in a dense (i, mask) table, filled all at once when small
+    (N 2^P = 256 here) or key by key (2,048); the same rows as the sparse lookup of larger cases."""
     import dualgraph.physics.timeline.batch as batch
 
-    sc = generate_scenario(np.random.default_rng(5), 4, 6, 0.5)
+    sc = generate_scenario(np.random.default_rng(5), 4, m, 0.5)
     topo, rows = STRONG_RULE.table(sc)
     table = RuleTable(topo, rows)
-    assigns = np.random.default_rng(6).integers(0, 4, (40, 6))
-    dense = RuleRates.of_table(TransmitterRates(sc, topo), table, range(6))
-    assert dense._dense is not None
+    assigns = np.random.default_rng(6).integers(0, 4, (40, m))
+    dense = RuleRates.of_table(TransmitterRates(sc, topo), table, range(m))
+    assert dense._dense is not None and (dense._dense.size <= batch._PREFILL) == (m == 6)
     monkeypatch.setattr(batch, "_DENSE_MAX", 0)
-    sparse = RuleRates.of_table(TransmitterRates(sc, topo), table, range(6))
+    sparse = RuleRates.of_table(TransmitterRates(sc, topo), table, range(m))
     assert sparse._dense is None
     for part in (assigns[:25], assigns):  # a second call: some rows known, some new
         a, b = dense.many(part), sparse.many(part)
@@ -360,6 +361,14 @@ def test_rule_rates_without_a_batch_function_and_the_ranking_order():
         a, b = batched.many(part), single.many(part)  # ids first: matrix grows with the lookups
         assert np.array_equal(batched.matrix[a], single.matrix[b])
     assert single._masks and all(v < single._n for v in single._masks.values())
+    big = generate_scenario(np.random.default_rng(16), 4, 62, 0.02)  # 62 pending tasks: keys mask N + i
+    topo, rows = STRONG_RULE.table(big)  # would pass 2^63, so the masks are looked up one by one
+    tr = TransmitterRates(big, topo)
+    batched = RuleRates.of_table(tr, RuleTable(topo, rows), range(62))
+    single = RuleRates(lambda i, tasks: tr.transmitter(i, [(m, rows[m][i]) for m in tasks]), 4, range(62))
+    part = np.random.default_rng(17).integers(0, 4, (3, 62))
+    a, b = batched.many(part), single.many(part)
+    assert np.array_equal(batched.matrix[a], single.matrix[b])
     obj, span = np.array([1.0, 2.0, 2.0, 2.0]), np.array([5.0, 7.0, 6.0, 6.0])
     res = BatchResult(obj, span, np.zeros(4), np.zeros(4))
     assert res.order().tolist() == [2, 3, 1, 0]
@@ -396,3 +405,13 @@ def test_transmitter_rate_batches_equal_one_at_a_time(n, m):
     assert np.array_equal(tr.many(keys), want)
     assert np.array_equal(tr.many_masks(tx, masks, pending, table.arrays), want)
     assert want[3:].any() and tr.many([]).shape == (0, n)
+
+
+def test_assignments_give_finish_times_only_on_request():
+    sc = generate_scenario(np.random.default_rng(18), 3, 4, 0.5)
+    topo, rows = STRONG_RULE.table(sc)
+    table = RuleTable(topo, rows)
+    rr = RuleRates.of_table(TransmitterRates(sc, topo), table, range(4))
+    ev, assigns = BatchEvaluator(sc), np.array([[0, 1, 2, 0], [2, 2, 1, 0]])
+    assert ev.assignments(table, assigns, rr, W).finish is None
+    assert ev.assignments(table, assigns, rr, W, finish=True).finish.shape == (2, 4)

@@ -47,3 +47,12 @@ def test_oracle_decision_is_the_best_ranked_assignment():
     best = list(assigns[best_index(keys)])
     assert list(Oracle(rule=STRONG_RULE).decide(sc).assign) == best
     assert assignment_values(sc)[0] == best
+
+
+def test_rank_key_uses_both_weights_and_best_index_refuses_no_keys():
+    out = _out(3, 10.0)
+    assert rank_key(out, 2.0, 0.5) == (-(2.0 * 3 - 0.5 * 10.0), 10.0)  # -omega_1 n + omega_2 T, T
+    assert rank_key(out, 1.0, 0.2) == (-objective(out, 1.0, 0.2), 10.0) != rank_key(out, 1.0)
+    with pytest.raises(ValueError, match=r"^keys: need at least one key to rank$"):
+        best_index([])
+    assert best_index(iter([(0.0, 1.0)])) == 0
