@@ -275,3 +275,21 @@ def test_nl2exec_with_trained_policy(tmp_path):
         tmp_path, f"checkpoint={ckpt}", "text='A at (10, 10); then B at (60, 70); C at (20, 80) after A'"
     )
     assert "decision (policy" in out and "kinematic" in out
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_execution_keeps_each_blocks_compute_time(seed):
+    """The compute stage on kinematic times: a block arrives its transmit time after the task's kinematic
+    sensing end and keeps its compute time. With one task per UAV, computed locally (no queue is shared),
+    each task finishes exactly its timeline compute time after its kinematic sensing end."""
+    from dualgraph.physics.decision import local_decision
+
+    sc = generate_scenario(np.random.default_rng(seed), 5, 4, 0.5)
+    dec = local_decision(sc, [0, 1, 2, 3])
+    out = simulate(sc, dec)
+    ex = execute(sc, dec, out)
+    assert ex.completed and ex.n_relaxed == ex.trajectory.n_relaxed == 0  # far apart: nothing relaxed
+    for m in range(sc.n_tasks):
+        compute = out.finish[m] - out.sensing_done[m]
+        assert compute > 0 and ex.finish[m] - ex.sensing_done[m] == pytest.approx(compute, rel=1e-9, abs=1e-9)
+        assert ex.sensing_done[m] > out.sensing_done[m] - 1.0  # kinematics: not earlier than the tolerance

@@ -73,21 +73,28 @@ def test_trapezoid_flight_model_in_the_engine():
 
 
 @pytest.mark.parametrize(
-    ("split", "rates"),
+    ("uav", "split", "rates"),
     [
-        (((0, 1.0), (1, 0.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # an explicit zero to a neighbour
-        (((0, 1.0), (2, 0.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # ... and to a UAV without a link (no rate)
+        (0, ((0, 1.0), (1, 0.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # an explicit zero to a neighbour
+        (0, ((0, 1.0), (2, 0.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # ... and to a UAV without a link (no rate)
+        (1, ((0, 0.0), (1, 1.0)), {(0, 1): 4.0, (1, 0): 4.0}),  # a zero before the kept entry
     ],
 )
-def test_zero_split_entries_make_no_block(split, rates):
-    """Only entries ``x_jim > 0`` become compute blocks. UAV0 senses task 0 where it stands (fly 0, sense
-    8 / 8 = 1 s) and keeps everything: one block (j = 0, D = 8, arrival 1, start 1, finish 1 + 8 / 8 = 2).
-    A zero entry adds no block, no transmission (no rate needed for UAV2, which has no link) and no time."""
-    sc = _scenario([_uav(0, 0), _uav(50, 0), _uav(100, 0)], [_task(0, 0)], links=[Link(0, 1, 1.0, 1.0)])
-    dec = Decision(assign=(0,), topology=((0, 1),), split=(split,))
+def test_zero_split_entries_make_no_block(uav, split, rates):
+    """Only entries ``x_jim > 0`` become compute blocks. The sensing UAV senses task 0 where it stands (fly
+    0, sense 8 / 8 = 1 s) and keeps everything: one block (j = itself, D = 8, arrival 1, start 1, finish
+    1 + 8 / 8 = 2). A zero entry adds no block, no transmission (no rate needed for UAV2, which has no link)
+    and no time. The reference simulator follows the same rule."""
+    from dualgraph.physics.timeline.reference import simulate_reference
+
+    task = _task(50.0 * uav, 0)
+    sc = _scenario([_uav(0, 0), _uav(50, 0), _uav(100, 0)], [task], links=[Link(0, 1, 1.0, 1.0)])
+    dec = Decision(assign=(uav,), topology=((0, 1),), split=(split,))
     out = simulate(sc, dec, rates=rates)
-    assert out.blocks[0] == ((0, 8.0, 1.0, 1.0, 2.0),)
+    assert out.blocks[0] == ((uav, 8.0, 1.0, 1.0, 2.0),)
     assert out.finish == (2.0,) and out.makespan == 2.0
+    ref = simulate_reference(sc, dec, rates)
+    assert ref["blocks"][0] == [(uav, 8.0, 1.0, 1.0, 2.0)] and ref["finish"] == [2.0]
 
 
 # ---------------------------------------------------------------- deadlines
@@ -526,3 +533,21 @@ def test_epoch_when_a_completion_an_arrival_and_a_sensing_start_coincide():
     local = (((0, 1.0),), ((1, 1.0),), ((0, 1.0),))
     held = simulate(sc, Decision(assign=(0, 1, 0), topology=(), split=local), rates={})
     assert held.start == (0.0, 0.0, 2.0) and held.finish == (2.0, 4.0, 4.0)
+
+
+def test_events_of_different_kinds_at_one_instant():
+    """Events at one instant are all handled before any dispatch, whatever their kind. UAV0 senses task 0
+    (8 Mbit) where it stands: sensing done at 1, computed 8 / 8 = 1 s, done at 2. UAV1 senses task 1
+    (16 Mbit) where it stands: sensing done at 16 / 8 = 2, the instant task 0's block is done, which makes
+    task 2 (after task 0; 8 Mbit at UAV1's place) ready: three kinds of event at t = 2. UAV1 senses task 2
+    from 2 to 3; its CPU computes task 1's block 2 -> 4, then task 2's 4 -> 5. Engine and reference agree.
+    """
+    from dualgraph.physics.timeline.reference import simulate_reference
+
+    tasks = [_task(0, 0), _task(50, 0, data=16.0), _task(50, 0)]
+    sc = _scenario([_uav(0, 0), _uav(50, 0)], tasks, deps=[(0, 2)])
+    dec = Decision(assign=(0, 1, 1), topology=(), split=(((0, 1.0),), ((1, 1.0),), ((1, 1.0),)))
+    out = simulate(sc, dec, rates={})
+    assert out.sensing_done == (1.0, 2.0, 3.0) and out.finish == (2.0, 4.0, 5.0)
+    ref = simulate_reference(sc, dec, {})
+    assert ref["sensing_done"] == [1.0, 2.0, 3.0] and ref["finish"] == [2.0, 4.0, 5.0]
