@@ -405,6 +405,8 @@ def test_transmitter_rate_batches_equal_one_at_a_time(n, m):
     assert np.array_equal(tr.many(keys), want)
     assert np.array_equal(tr.many_masks(tx, masks, pending, table.arrays), want)
     assert want[3:].any() and tr.many([]).shape == (0, n)
+    i = int(tx[5])  # a task with an empty split row sends nothing: the rates of sensing no task
+    assert np.array_equal(tr.transmitter(i, [(pending[0], ())]), tr.transmitter(i, []))
 
 
 def test_assignments_give_finish_times_only_on_request():
