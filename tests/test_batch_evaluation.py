@@ -23,7 +23,7 @@ from dualgraph.baselines.oracle import (
 from dualgraph.baselines.rules import DecisionRule, make_topology, neighbours, split_row
 from dualgraph.physics.allocation import allocate
 from dualgraph.physics.allocation.incremental import TransmitterRates
-from dualgraph.physics.decision import Decision, pending_loads
+from dualgraph.physics.decision import Decision, mean_split_decision, pending_loads
 from dualgraph.physics.objective import objective
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline, parse_rates
@@ -417,3 +417,24 @@ def test_assignments_give_finish_times_only_on_request():
     ev, assigns = BatchEvaluator(sc), np.array([[0, 1, 2, 0], [2, 2, 1, 0]])
     assert ev.assignments(table, assigns, rr, W).finish is None
     assert ev.assignments(table, assigns, rr, W, finish=True).finish.shape == (2, 4)
+
+
+def test_transmitter_rates_follow_allocates_path_at_its_boundary():
+    """TransmitterRates picks allocate's own path, so its rates are allocate's to the bit: 48 links (96
+    directed, the plain-float path's limit) on the plain-float path, 49 on the numpy path."""
+    sc = generate_scenario(np.random.default_rng(19), 20, 10, 0.5)
+    pairs = list(sc.candidate_pairs)
+    assert len(pairs) > 49
+    rng = np.random.default_rng(20)
+    for k, path in ((48, "scalar"), (49, "arrays")):
+        topo = tuple(pairs[:k])
+        tr = TransmitterRates(sc, topo)
+        assert tr.path == path
+        dec = mean_split_decision(sc, rng.integers(0, 20, 10), topo)
+        assert tr.rates(dec, range(10)) == allocate(sc, pending_loads(dec, range(10))).rates
+
+
+def test_transmitter_rate_batches_without_links():
+    sc = generate_scenario(np.random.default_rng(21), 3, 2, 0.5)
+    tr = TransmitterRates(sc, ())
+    assert tr.many([(0, []), (1, [(0, ((1, 1.0),))])]).tolist() == [[0.0] * 3] * 2
