@@ -293,3 +293,26 @@ def test_execution_keeps_each_blocks_compute_time(seed):
         compute = out.finish[m] - out.sensing_done[m]
         assert compute > 0 and ex.finish[m] - ex.sensing_done[m] == pytest.approx(compute, rel=1e-9, abs=1e-9)
         assert ex.sensing_done[m] > out.sensing_done[m] - 1.0  # kinematics: not earlier than the tolerance
+
+
+@pytest.mark.parametrize(
+    "n, row, want",
+    [(8, [(0, 1.0), (2, 3.0)], [(0, 0, 2), (2, 2, 8)]),  # ratios need not sum to 1: 8 x 1/4, 8 x 3/4
+     (3, [(0, 0.8), (1, 0.2)], [(0, 0, 2), (1, 2, 3)]),  # quotas 2.4 / 0.6: the larger remainder (UAV1)
+     (4, [(0, 0.625), (1, 0.375)], [(0, 0, 3), (1, 3, 4)]),  # quotas 2.5 / 1.5: a tie, to the lower UAV
+     (1, [(0, 0.5), (1, 0.5)], [(0, 0, 1)]),  # one frame
+     (3, [(0, 0.0)], []), (3, [], []), (0, [(0, 1.0)], []), (-1, [(0, 1.0), (1, 1.0)], [])],
+)  # fmt: skip
+def test_frames_by_largest_remainder(n, row, want):
+    """assign_frames: n frames split by the ratios (largest remainder, ties to the lower UAV index) into
+    contiguous ranges in increasing j; zero ratios and no frames give nothing."""
+    assert [(r.j, r.start, r.stop) for r in assign_frames(n, row)] == want
+
+
+def test_execution_stops_at_t_max_and_records_increasing_times():
+    sc, dec, out = _plan(0)
+    short = execute(sc, dec, out, t_max=1.0)
+    assert not short.completed and short.trajectory.t[-1] <= 1.0 + DT + 1e-9
+    ex = execute(sc, dec, out)
+    t = ex.trajectory.t
+    assert t.dtype == float and np.all(np.diff(t) > 0) and ex.completed
