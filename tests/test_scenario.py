@@ -293,3 +293,61 @@ def test_load_scenario_reads_a_scenario_or_a_case_file_and_names_the_path(tmp_pa
     assert error(listed) == (str(listed), "must be an object, got list")
     field, reason = error(mixed)
     assert field == f"{mixed}: scenario" and reason.startswith("unknown key (allowed: version, uavs")
+
+
+_OUT = "must be in [-1e+06, 1e+06], got"  # the coordinate bound
+
+
+def _set(path, value):
+    def edit(d):
+        node = d
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "edit, field, reason",
+    [(_set(["links"], 5), "links", "must be a list, got int"),
+     (_set(["links", 0, "i"], -1), "links[0].i", "must be >= 0, got -1"),
+     (_set(["links", 0, "j"], 3), "links[0].j", "must be < 3, got 3"),
+     (_set(["links", 0, "j"], 0), "links[0]", "self-link of UAV 0"),
+     (lambda d: d["links"].append({**d["links"][0], "i": 1, "j": 0}), "links[3]", "duplicate link (0, 1)"),
+     (_set(["tasks", 0, "center"], [1e12, 0]), "tasks[0].center[0]", f"{_OUT} 1000000000000.0"),
+     (_set(["uavs", 0, "pos"], [0, -1e12]), "uavs[0].pos[1]", f"{_OUT} -1000000000000.0"),
+     (_set(["uavs", 0, "vel"], [1e12, 0]), "uavs[0].vel[0]", f"{_OUT} 1000000000000.0"),
+     (_set(["uavs", 0, "vel"], [0]), "uavs[0].vel", "must be a list of 2 numbers, got [0]"),
+     (_set(["deps"], 5), "deps", "must be a list, got int"),
+     (_set(["deps"], [[0]]), "deps[0]", "must be a pair [p, m], got [0]"),
+     (_set(["deps"], [[-1, 1]]), "deps[0][0]", "must be >= 0, got -1"),
+     (_set(["deps"], [[3, 1]]), "deps[0][0]", "must be < 3, got 3"),
+     (_set(["deps"], [[0, -1]]), "deps[0][1]", "must be >= 0, got -1"),
+     (_set(["deps"], [[1, 1]]), "deps[0]", "self-dependency of task 1"),
+     (_set(["deps"], [[0, 1], [0, 1]]), "deps[1]", "duplicate dependency [0, 1]"),
+     (_set(["deps"], [[0, 1], [1, 2], [2, 1]]), "deps", "must be acyclic; cycle 1 -> 2 -> 1"),
+     (_set(["uavs"], []), "uavs", "must hold at least one UAV"),
+     (_set(["tasks"], []), "tasks", "must hold at least one task"),
+     (_set(["tasks"], 3), "tasks", "must be a list, got int"),
+     (_set(["x"], 3), "x", "unknown key (allowed: version, uavs, tasks, deps, links, params)")],
+)  # fmt: skip
+def test_scenario_errors_name_the_field_and_reason(edit, field, reason):
+    """The §9 parser's refusals, exactly (a 3-UAV, 3-task scenario with links (0, 1), (0, 2), (1, 2))."""
+    doc = generate_scenario(np.random.default_rng(0), 3, 3, 0.5).to_dict()
+    assert [(lk["i"], lk["j"]) for lk in doc["links"]] == [(0, 1), (0, 2), (1, 2)]
+    edit(doc)
+    with pytest.raises(ValidationError) as e:
+        Scenario.from_dict(doc)
+    assert (e.value.field, e.value.reason) == (field, reason)
+
+
+def test_scenario_keeps_its_params_and_find_cycle_finds_any_cycle():
+    from dualgraph.physics.scenario import find_cycle
+
+    doc = generate_scenario(np.random.default_rng(0), 3, 3, 0.5).to_dict()
+    doc["params"] = {"N0": 0.5, "R_min": 0.25}
+    assert Scenario.from_dict(doc).to_dict()["params"] == {"N0": 0.5, "R_min": 0.25}
+    assert find_cycle(4, [(0, 1), (2, 3), (3, 2)]) == [2, 3, 2]  # in a part not reached from the first root
+    assert find_cycle(3, [(0, 1), (1, 2), (2, 1)]) == [1, 2, 1]  # a cycle below the root
+    assert find_cycle(3, [(0, 1), (1, 2), (0, 2)]) is None
