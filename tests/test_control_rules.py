@@ -72,3 +72,21 @@ def test_double_integrator_step_is_exact():
         p, v = integrate(p, v, np.array([[1.0, 0.0]]), 0.1)
     np.testing.assert_allclose(p, [[0.5, 0.0]], atol=1e-12)
     np.testing.assert_allclose(v, [[1.0, 0.0]], atol=1e-12)
+
+
+def test_fly_tracks_the_trapezoid_reference_of_its_limits():
+    """fly: a lone UAV (a_max 4, v_max 6) from rest to 30 m along x follows the reference of acceleration
+    ref_accel a_max = 0.75 x 4 = 3 m/s^2, which ends at 30 / 6 + 6 / 3 = 7 s (previous test): by 8 s it
+    hovers within the arrival tolerance of the goal, never faster than v_max, nothing relaxed; the samples
+    are at t = k dt, one per state."""
+    from dualgraph.physics.control import fly
+
+    cfg = ControlConfig()
+    tr = fly(np.zeros((1, 2)), np.zeros((1, 2)), np.array([[30.0, 0.0]]), np.array([4.0]), np.array([6.0]),
+             9.0, cfg)  # fmt: skip
+    k8 = int(round(8.0 / cfg.dt))
+    assert len(tr.t) == len(tr.p) == len(tr.v) == len(tr.u) == int(round(9.0 / cfg.dt)) + 1
+    np.testing.assert_allclose(tr.t, np.arange(len(tr.t)) * cfg.dt, rtol=0, atol=1e-12)
+    assert np.linalg.norm(tr.p[k8, 0] - [30.0, 0.0]) <= cfg.arrive_tol
+    assert np.linalg.norm(tr.p[int(round(2.0 / cfg.dt)), 0] - [6.0, 0.0]) <= 1.0  # the reference: 6 m at 2 s
+    assert np.max(np.linalg.norm(tr.v[:, 0], axis=-1)) <= 6.0 * (1 + 1e-9) and tr.n_relaxed == 0
