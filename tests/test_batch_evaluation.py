@@ -296,18 +296,21 @@ def test_scoring_ahead_changes_no_evaluation_and_saves_batches(seed, monkeypatch
     assert with_ahead < calls["n"]
 
 
-@pytest.mark.parametrize("m", [6, 9])
-def test_dense_and_sparse_rate_row_lookups_agree(m, monkeypatch):
-    """Few pending tasks: RuleRates looks rows up in a dense (i, mask) table, filled all at once when small
-    (N 2^P = 256 here) or key by key (2,048); the same rows as the sparse lookup of larger cases."""
+@pytest.mark.parametrize("m, prefill", [(6, True), (6, False), (9, True)])
+def test_dense_and_sparse_rate_row_lookups_agree(m, prefill, monkeypatch):
+    """Few pending tasks: RuleRates looks rows up in a dense (i, mask) table, filled all at once when asked
+    and small (N 2^P = 256 here), else key by key (2,048 is above the prefill limit); the same rows as the
+    sparse lookup of larger cases."""
     import dualgraph.physics.timeline.batch as batch
 
     sc = generate_scenario(np.random.default_rng(5), 4, m, 0.5)
     topo, rows = STRONG_RULE.table(sc)
     table = RuleTable(topo, rows)
     assigns = np.random.default_rng(6).integers(0, 4, (40, m))
-    dense = RuleRates.of_table(TransmitterRates(sc, topo), table, range(m))
+    dense = RuleRates.of_table(TransmitterRates(sc, topo), table, range(m), prefill=prefill)
     assert dense._dense is not None and (dense._dense.size <= batch._PREFILL) == (m == 6)
+    dense.many(assigns[:1])
+    assert (dense._n == dense._dense.size) == (prefill and m == 6)  # a prefill computes every row at once
     monkeypatch.setattr(batch, "_DENSE_MAX", 0)
     sparse = RuleRates.of_table(TransmitterRates(sc, topo), table, range(m))
     assert sparse._dense is None

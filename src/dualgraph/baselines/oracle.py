@@ -101,9 +101,11 @@ class _Scorer:
     batch evaluator (:mod:`dualgraph.physics.timeline.batch`; rates per transmitter from
     :class:`~dualgraph.physics.allocation.incremental.TransmitterRates`, or the rate cache of
     :class:`_RateCache` for the other allocators) or, with ``evaluator="python"``, by the Python engine
-    (:func:`_play_assign`, the reference). Both give the same numbers (tested)."""
+    (:func:`_play_assign`, the reference). Both give the same numbers (tested). ``prefill``: compute every
+    rate row of a small pending set at the first lookup (:class:`RuleRates`; for searches that reach most of
+    them: the enumeration, the refinements of the local-search labels)."""
 
-    def __init__(self, job: _OracleJob, evaluator: str = "batch"):
+    def __init__(self, job: _OracleJob, evaluator: str = "batch", prefill: bool = False):
         if evaluator not in EVALUATORS:
             raise ValueError(f"evaluator: must be one of {EVALUATORS}, got {evaluator!r}")
         self.job, self.evaluator = job, evaluator
@@ -121,7 +123,7 @@ class _Scorer:
         if self.est is None:
             if job.allocator == "kkt":
                 tr = sc.memo(("transmitter_rates", job.topo), lambda _: TransmitterRates(sc, job.topo))
-                self.rr = RuleRates.of_table(tr, self.table, job.pending)
+                self.rr = RuleRates.of_table(tr, self.table, job.pending, prefill)
             else:
                 cache = _RateCache(job)
                 n = job.scenario.n_uavs
@@ -189,7 +191,7 @@ class _Scorer:
 
 def _oracle_chunk(job: _OracleJob, start: int, stop: int, evaluator: str = "batch") -> tuple[float, ...]:
     """Best ``(-objective, makespan, k)`` over assignments ``k`` in ``[start, stop)``."""
-    negobj, span = _Scorer(job, evaluator).enumeration(start, stop)
+    negobj, span = _Scorer(job, evaluator, prefill=True).enumeration(start, stop)
     if stop <= start:
         return (math.inf, math.inf, -1)
     best = int(rank_order(-negobj, span)[0])  # the objective's ranking, ties to the lower k
@@ -343,7 +345,7 @@ def assignment_values(
     job = _job(scenario, timeline, rule, w_success, w_time)
     pending = job.pending
     n, p = scenario.n_uavs, len(pending)
-    negobj, span = _Scorer(job, evaluator).enumeration(0, n**p)
+    negobj, span = _Scorer(job, evaluator, prefill=True).enumeration(0, n**p)
     obj = -negobj
     q = np.full((scenario.n_tasks, n), np.nan)
     table = obj.reshape((n,) * p)
@@ -394,7 +396,7 @@ def local_assignment_values(
         raise ValueError(f"refine: must be >= 0, got {refine}")
     budget = SearchBudget(max_evals, max_ms)
     job = _job(scenario, timeline, rule, w_success, w_time)
-    search = _LocalSearch(job, _Scorer(job, evaluator), budget)
+    search = _LocalSearch(job, _Scorer(job, evaluator, prefill=refine > 0), budget)  # refinements: most masks
     firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
     distinct = list(dict.fromkeys(firsts))
     if budget.unlimited and len(distinct) > 1 and len(job.pending) <= 62:  # the starts' descents in lockstep

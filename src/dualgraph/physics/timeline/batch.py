@@ -139,8 +139,10 @@ class RuleRates:
         n_uavs: int,
         pending,
         batch: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+        prefill: bool = False,
     ):
         self.transmitter, self.n_uavs, self.batch = transmitter, n_uavs, batch
+        self.prefill = prefill
         self.pending = tuple(pending)
         self._index: dict[tuple[int, tuple[int, ...]], int] = {}
         self._masks: dict[tuple[int, int], int] = {}
@@ -151,7 +153,7 @@ class RuleRates:
         self._dense = np.full((n_uavs, 1 << p), -1, dtype=np.int64) if small else None
 
     @classmethod
-    def of_table(cls, rates: TransmitterRates, table: RuleTable, pending) -> RuleRates:
+    def of_table(cls, rates: TransmitterRates, table: RuleTable, pending, prefill: bool = False) -> RuleRates:
         """Rows from :class:`TransmitterRates` on the rule table's split rows ``rows[m][i]``."""
         rows = table.rows
 
@@ -161,7 +163,7 @@ class RuleRates:
         def batch(tx: np.ndarray, masks: np.ndarray) -> np.ndarray:
             return rates.many_masks(tx, masks, pending, table.arrays)
 
-        return cls(one, rates.n_uavs, pending, batch)
+        return cls(one, rates.n_uavs, pending, batch, prefill)
 
     def index(self, i: int, tasks: tuple[int, ...]) -> int:
         """The row id of transmitter i's rates when it senses the pending ``tasks`` (increasing)."""
@@ -223,16 +225,16 @@ class RuleRates:
 
     def _dense_ids(self, masks: np.ndarray) -> np.ndarray:
         """:meth:`many`'s row ids by the dense table; the keys not computed yet (in increasing ``mask N + i``,
-        the order of the sparse path) in one :attr:`batch` call: those of ``masks``, or, in a table of at most
-        :data:`_PREFILL` keys, all of them (a search at this size reaches most of them; one call instead of
-        one per batch)."""
+        the order of the sparse path) in one :attr:`batch` call: those of ``masks``, or, with ``prefill`` and
+        a table of at most :data:`_PREFILL` keys, all of them (for searches that reach most of them: one call
+        instead of one per batch; a single sweep pays more for it than it saves)."""
         dense, n = self._dense, self.n_uavs
         assert dense is not None and self.batch is not None
         cols = np.arange(n, dtype=np.int64)[None, :]
         ids = dense[cols, masks]
         miss = ids < 0
         if miss.any():
-            if dense.size <= _PREFILL:  # a small table: every row not computed yet, in one call
+            if self.prefill and dense.size <= _PREFILL:  # a small table: every row not computed yet, at once
                 keys = np.flatnonzero(dense.T.reshape(-1) < 0)  # key mask N + i: row-major over (mask, i)
             else:
                 keys = np.unique(masks[miss] * n + np.broadcast_to(cols, masks.shape)[miss])
