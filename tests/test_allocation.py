@@ -12,7 +12,7 @@ from pathlib import Path
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from dualgraph.physics import allocation as al
@@ -168,10 +168,15 @@ def test_to_dict_is_json_and_sorted():
     n_tasks=st.integers(1, 6),
     keep=st.floats(0.3, 1.0),
 )
+@example(seed=284047, n_uavs=6, n_tasks=3, keep=0.3125)  # Clarabel: inaccurate at every tolerance
 def test_random_methods_agree_and_respect_budgets(seed, n_uavs, n_tasks, keep):
+    """kkt, exact and sca agree and respect the budgets. exact either solves, or (rarely: the example above,
+    none in 300 random draws) reports the solver's failure and falls back to kkt, as documented."""
     sc, dec = _instance(seed, n_uavs, n_tasks, keep)
     kkt, ex, sca = (allocate(sc, dec, m) for m in ("kkt", "exact", "sca"))
-    assert kkt.method == "kkt" and ex.method == "exact" and sca.method in ("sca", "kkt")
+    assert kkt.method == "kkt" and sca.method in ("sca", "kkt")
+    if ex.method != "exact":
+        assert ex.method == "kkt" and any(m.startswith("exact: solver failed") for m in ex.messages)
     for i, v in kkt.min_power.items():
         assert ex.min_power[i] == pytest.approx(v, rel=1e-6)
         if sca.method == "sca":
