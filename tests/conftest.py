@@ -24,6 +24,16 @@ def _compiled_kernels():
     warm_up()
 
 
+def error_of(fn, *args, **kw) -> tuple[str, str]:
+    """``(field, reason)`` of the :class:`~dualgraph.physics.errors.ValidationError` that ``fn(*args, **kw)``
+    raises (the test fails if it raises none)."""
+    from dualgraph.physics.errors import ValidationError
+
+    with pytest.raises(ValidationError) as e:
+        fn(*args, **kw)
+    return e.value.field, e.value.reason
+
+
 def load_cases(name: str) -> list[dict]:
     """Golden cases copied from the shared fixtures (``tests/data`` keeps a clone self-contained)."""
     return json.loads((DATA / name).read_text())["cases"]

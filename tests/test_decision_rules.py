@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import error_of
 
 from dualgraph import generate_scenario
 from dualgraph.physics.decision import (
@@ -17,7 +18,6 @@ from dualgraph.physics.decision import (
     mean_split_decision,
     pending_loads,
 )
-from dualgraph.physics.errors import ValidationError
 
 PAIRS = ((0, 1), (0, 3), (1, 2), (1, 3), (2, 3))
 
@@ -27,12 +27,6 @@ def sc():
     s = generate_scenario(np.random.default_rng(0), 4, 3, 0.5)
     assert s.candidate_pairs == PAIRS
     return s
-
-
-def _error(fn, *args) -> tuple[str, str]:
-    with pytest.raises(ValidationError) as e:
-        fn(*args)
-    return e.value.field, e.value.reason
 
 
 def _doc(**kw):
@@ -59,7 +53,7 @@ def test_from_dict_normal_form_sorts_pairs_and_rows_and_round_trips(sc):
 def test_from_dict_without_scenario_keeps_a_self_pair_for_validate_to_name(sc):
     dec = Decision.from_dict(_doc(topology=[[2, 2]]))
     assert dec.topology == ((2, 2),)
-    assert _error(dec.validate, sc) == ("topology[0]", "self-link of UAV 2")
+    assert error_of(dec.validate, sc) == ("topology[0]", "self-link of UAV 2")
 
 
 @pytest.mark.parametrize(
@@ -87,13 +81,13 @@ def test_from_dict_without_scenario_keeps_a_self_pair_for_validate_to_name(sc):
      (_doc(split=[{"0": 1.0}, {"1": "a"}]), "split[1].1", "must be a number, got 'a'")],
 )  # fmt: skip
 def test_from_dict_errors_name_the_field_and_reason(doc, field, reason):
-    assert _error(Decision.from_dict, doc) == (field, reason)
+    assert error_of(Decision.from_dict, doc) == (field, reason)
 
 
 def test_from_dict_with_a_scenario_names_root_fields_without_a_prefix(sc):
-    assert _error(Decision.from_dict, [1], sc) == ("<root>", "must be an object, got list")
-    assert _error(Decision.from_dict, {"assign": [], "split": []}, sc) == ("topology", "is required")
-    assert _error(Decision.from_dict, _doc(assign=[0, 1]), sc) == (
+    assert error_of(Decision.from_dict, [1], sc) == ("<root>", "must be an object, got list")
+    assert error_of(Decision.from_dict, {"assign": [], "split": []}, sc) == ("topology", "is required")
+    assert error_of(Decision.from_dict, _doc(assign=[0, 1]), sc) == (
         "assign", "must have one entry per task (3), got 2"
     )  # fmt: skip
 
@@ -132,7 +126,7 @@ def test_split_matrix_adds_repeated_entries():
       "fractions must sum to 1, got 1.000002")],
 )  # fmt: skip
 def test_validate_names_the_field_and_reason(sc, dec, field, reason):
-    assert _error(dec.validate, sc) == (field, reason)
+    assert error_of(dec.validate, sc) == (field, reason)
 
 
 def test_validate_accepts_zero_weight_off_the_computing_set_and_sums_within_tolerance(sc):

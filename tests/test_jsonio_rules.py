@@ -7,16 +7,10 @@ import builtins
 import os
 
 import pytest
+from conftest import error_of
 
 from dualgraph.physics import jsonio
-from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.jsonio import MAX_JSON_DEPTH, nesting_depth, parse_json, read_text
-
-
-def _error(fn, *args, **kw) -> tuple[str, str]:
-    with pytest.raises(ValidationError) as e:
-        fn(*args, **kw)
-    return e.value.field, e.value.reason
 
 
 @pytest.mark.parametrize(
@@ -34,13 +28,13 @@ def test_nesting_depth_stops_past_the_limit_and_parse_refuses_deep_text():
     assert nesting_depth("[" * 100, limit=5) == 6
     deep = "[" * (MAX_JSON_DEPTH + 1) + "]" * (MAX_JSON_DEPTH + 1)
     reason = f"JSON nested deeper than {MAX_JSON_DEPTH} levels"
-    assert _error(parse_json, deep, "d.json") == ("d.json", reason)
+    assert error_of(parse_json, deep, "d.json") == ("d.json", reason)
     ok = "[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH
     assert nesting_depth(ok) == MAX_JSON_DEPTH and parse_json(ok, "d.json") is not None
 
 
 def test_syntax_errors_name_line_column_and_the_decoders_reason():
-    assert _error(parse_json, "[1,\n 2,", "s") == ("s", "invalid JSON at line 2 column 4: Expecting value")
+    assert error_of(parse_json, "[1,\n 2,", "s") == ("s", "invalid JSON at line 2 column 4: Expecting value")
 
 
 @pytest.mark.parametrize(
@@ -49,17 +43,17 @@ def test_syntax_errors_name_line_column_and_the_decoders_reason():
      ("1" + "0" * 16 + "e999", "1" + "0" * 16 + "e99..."), ("-" + "9" * 30 + "e999", "-" + "9" * 19 + "...")],
 )  # fmt: skip
 def test_an_overflowing_number_is_shown_to_20_characters(literal, shown):
-    field, reason = _error(parse_json, f"[{literal}]", "f")
+    field, reason = error_of(parse_json, f"[{literal}]", "f")
     assert (field, reason) == ("f", f"invalid JSON at line 1 column 2: the number {shown} overflows a float")
 
 
 def test_file_errors_name_the_file(tmp_path, monkeypatch):
     missing, folder = tmp_path / "missing.json", tmp_path
-    assert _error(read_text, missing) == (str(missing), "no such file")
-    assert _error(read_text, folder) == (str(folder), "is a directory, not a file")
+    assert error_of(read_text, missing) == (str(missing), "no such file")
+    assert error_of(read_text, folder) == (str(folder), "is a directory, not a file")
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
-    assert _error(read_text, fifo) == (str(fifo), "cannot be read (not a regular file)")
+    assert error_of(read_text, fifo) == (str(fifo), "cannot be read (not a regular file)")
     f = tmp_path / "f.json"
     f.write_text("[]")
     for exc, reason in ((PermissionError(13, "Permission denied"), "permission denied"),
@@ -71,17 +65,17 @@ def test_file_errors_name_the_file(tmp_path, monkeypatch):
 
         with monkeypatch.context() as mp:
             mp.setattr(builtins, "open", failing)
-            assert _error(read_text, f) == (str(f), reason)
+            assert error_of(read_text, f) == (str(f), reason)
 
 
 def test_size_limit_and_encodings(tmp_path):
     f = tmp_path / "f.json"
     f.write_bytes(b"[1, 2, 3]")  # 9 bytes
     assert read_text(f, max_bytes=9) == "[1, 2, 3]"
-    assert _error(read_text, f, max_bytes=8) == (str(f), "larger than 8 bytes")
+    assert error_of(read_text, f, max_bytes=8) == (str(f), "larger than 8 bytes")
     assert jsonio.read_json(f) == [1, 2, 3]
     for bom in (b"\xff\xfe", b"\xfe\xff"):
         f.write_bytes(bom + "[]".encode("utf-16-le" if bom == b"\xff\xfe" else "utf-16-be"))
-        assert _error(read_text, f) == (str(f), "is UTF-16 text; save it as UTF-8")
+        assert error_of(read_text, f) == (str(f), "is UTF-16 text; save it as UTF-8")
     f.write_bytes(b"\xef\xbb\xbf[7]")
     assert read_text(f) == "[7]"

@@ -7,6 +7,7 @@ from decimal import Decimal
 
 import numpy as np
 import pytest
+from conftest import error_of
 
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.validation import (
@@ -18,12 +19,6 @@ from dualgraph.physics.validation import (
     require_range,
     require_vec2,
 )
-
-
-def _error(fn, *args, **kw) -> tuple[str, str]:
-    with pytest.raises(ValidationError) as e:
-        fn(*args, **kw)
-    return e.value.field, e.value.reason
 
 
 def test_number_accepts_ints_floats_and_numpy_numbers_as_float():
@@ -42,67 +37,67 @@ def test_number_accepts_ints_floats_and_numpy_numbers_as_float():
      (-(10**400), "must be finite, got an integer of about 1e400")],
 )  # fmt: skip
 def test_number_refusals_name_the_field_and_reason(value, reason):
-    assert _error(require_number, value, "a.b") == ("a.b", reason)
+    assert error_of(require_number, value, "a.b") == ("a.b", reason)
 
 
 def test_int_bounds_are_half_open_and_named():
     assert require_int(0, "k", 0, 3) == 0 and require_int(2, "k", 0, 3) == 2
     assert type(require_int(np.int32(2), "k")) is int
     assert require_int(-(10**30), "k") == -(10**30)  # no bound: any int
-    assert _error(require_int, -1, "k", 0, 3) == ("k", "must be >= 0, got -1")
-    assert _error(require_int, 3, "k", 0, 3) == ("k", "must be < 3, got 3")
-    assert _error(require_int, 5, "k", hi=5) == ("k", "must be < 5, got 5")
-    assert _error(require_int, -5, "k", lo=-4) == ("k", "must be >= -4, got -5")
-    assert _error(require_int, 1.0, "k") == ("k", "must be an integer, got 1.0")
-    assert _error(require_int, False, "k") == ("k", "must be an integer, got False")
-    assert _error(require_int, "2", "k", 0) == ("k", "must be an integer, got '2'")
+    assert error_of(require_int, -1, "k", 0, 3) == ("k", "must be >= 0, got -1")
+    assert error_of(require_int, 3, "k", 0, 3) == ("k", "must be < 3, got 3")
+    assert error_of(require_int, 5, "k", hi=5) == ("k", "must be < 5, got 5")
+    assert error_of(require_int, -5, "k", lo=-4) == ("k", "must be >= -4, got -5")
+    assert error_of(require_int, 1.0, "k") == ("k", "must be an integer, got 1.0")
+    assert error_of(require_int, False, "k") == ("k", "must be an integer, got False")
+    assert error_of(require_int, "2", "k", 0) == ("k", "must be an integer, got '2'")
 
 
 def test_range_checks_gt_before_ge_and_le_inclusive():
     assert require_range(1, "x", gt=0, ge=1e-6, le=1) == 1.0
     assert require_range(0.5, "x", le=0.5) == 0.5 and require_range(-7, "x") == -7.0
     assert require_range(1e-6, "x", ge=1e-6) == 1e-6
-    assert _error(require_range, 0, "x", gt=0) == ("x", "must be > 0, got 0.0")
-    assert _error(require_range, -3, "x", gt=0, ge=1e-6) == ("x", "must be > 0, got -3.0")
-    assert _error(require_range, 1e-9, "x", gt=0, ge=1e-6) == ("x", "must be >= 1e-06, got 1e-09")
-    assert _error(require_range, 1.5, "x", le=1) == ("x", "must be <= 1, got 1.5")
-    assert _error(require_range, "s", "x", gt=0) == ("x", "must be a number, got 's'")
+    assert error_of(require_range, 0, "x", gt=0) == ("x", "must be > 0, got 0.0")
+    assert error_of(require_range, -3, "x", gt=0, ge=1e-6) == ("x", "must be > 0, got -3.0")
+    assert error_of(require_range, 1e-9, "x", gt=0, ge=1e-6) == ("x", "must be >= 1e-06, got 1e-09")
+    assert error_of(require_range, 1.5, "x", le=1) == ("x", "must be <= 1, got 1.5")
+    assert error_of(require_range, "s", "x", gt=0) == ("x", "must be a number, got 's'")
 
 
 def test_vec2_names_the_component_and_the_bound():
     assert require_vec2([1, -2.5], "p") == (1.0, -2.5)
     assert require_vec2((3, 4), "p", bound=4) == (3.0, 4.0)
     assert require_vec2([-4, 0], "p", bound=4) == (-4.0, 0.0)
-    assert _error(require_vec2, [1], "p") == ("p", "must be a list of 2 numbers, got [1]")
-    assert _error(require_vec2, [1, 2, 3], "p") == ("p", "must be a list of 2 numbers, got [1, 2, 3]")
-    assert _error(require_vec2, "ab", "p") == ("p", "must be a list of 2 numbers, got 'ab'")
-    assert _error(require_vec2, list(range(12)), "p") == ("p", "must be a list of 2 numbers, got list")
-    assert _error(require_vec2, [0, "y"], "p") == ("p[1]", "must be a number, got 'y'")
-    assert _error(require_vec2, ["x", 0], "p") == ("p[0]", "must be a number, got 'x'")
-    assert _error(require_vec2, [0, 4.5], "p", bound=4) == ("p[1]", "must be in [-4, 4], got 4.5")
-    assert _error(require_vec2, [-5, 0], "p", bound=4) == ("p[0]", "must be in [-4, 4], got -5.0")
+    assert error_of(require_vec2, [1], "p") == ("p", "must be a list of 2 numbers, got [1]")
+    assert error_of(require_vec2, [1, 2, 3], "p") == ("p", "must be a list of 2 numbers, got [1, 2, 3]")
+    assert error_of(require_vec2, "ab", "p") == ("p", "must be a list of 2 numbers, got 'ab'")
+    assert error_of(require_vec2, list(range(12)), "p") == ("p", "must be a list of 2 numbers, got list")
+    assert error_of(require_vec2, [0, "y"], "p") == ("p[1]", "must be a number, got 'y'")
+    assert error_of(require_vec2, ["x", 0], "p") == ("p[0]", "must be a number, got 'x'")
+    assert error_of(require_vec2, [0, 4.5], "p", bound=4) == ("p[1]", "must be in [-4, 4], got 4.5")
+    assert error_of(require_vec2, [-5, 0], "p", bound=4) == ("p[0]", "must be in [-4, 4], got -5.0")
 
 
 def test_mapping_names_unknown_and_missing_keys_with_their_path():
     d = {"a": 1, "b": 2}
     assert require_mapping(d, "f", ("a",), ("b",)) is d
     assert require_mapping(d, "f", ("a",)) is d  # optional None: extra keys allowed
-    assert _error(require_mapping, [1], "f", ("a",)) == ("f", "must be an object, got list")
-    assert _error(require_mapping, 3, "", ("a",)) == ("<root>", "must be an object, got int")
-    assert _error(require_mapping, d, "f", ("a",), ()) == ("f.b", "unknown key (allowed: a)")
-    assert _error(require_mapping, d, "", ("a",), ("c", "d")) == ("b", "unknown key (allowed: a, c, d)")
-    assert _error(require_mapping, {1: 0}, "f", (), ("a",)) == ("f.1", "unknown key (allowed: a)")
-    assert _error(require_mapping, {"x y": 0}, "", ("a",), ()) == ("x y", "unknown key (allowed: a)")
+    assert error_of(require_mapping, [1], "f", ("a",)) == ("f", "must be an object, got list")
+    assert error_of(require_mapping, 3, "", ("a",)) == ("<root>", "must be an object, got int")
+    assert error_of(require_mapping, d, "f", ("a",), ()) == ("f.b", "unknown key (allowed: a)")
+    assert error_of(require_mapping, d, "", ("a",), ("c", "d")) == ("b", "unknown key (allowed: a, c, d)")
+    assert error_of(require_mapping, {1: 0}, "f", (), ("a",)) == ("f.1", "unknown key (allowed: a)")
+    assert error_of(require_mapping, {"x y": 0}, "", ("a",), ()) == ("x y", "unknown key (allowed: a)")
     key = Decimal("1.5")  # a key that is not a string is named by its repr, not its str
-    assert _error(require_mapping, {key: 0}, "f", (), ()) == ("f.Decimal('1.5')", "unknown key (allowed: )")
-    assert _error(require_mapping, {"a": 1}, "f", ("a", "c")) == ("f.c", "is required")
-    assert _error(require_mapping, {}, "", ("a",), ()) == ("a", "is required")
+    assert error_of(require_mapping, {key: 0}, "f", (), ()) == ("f.Decimal('1.5')", "unknown key (allowed: )")
+    assert error_of(require_mapping, {"a": 1}, "f", ("a", "c")) == ("f.c", "is required")
+    assert error_of(require_mapping, {}, "", ("a",), ()) == ("a", "is required")
 
 
 def test_list_accepts_lists_and_tuples_only():
     assert require_list((1, 2), "l") == [1, 2] and require_list([], "l") == []
-    assert _error(require_list, {"a": 1}, "l") == ("l", "must be a list, got dict")
-    assert _error(require_list, "ab", "l") == ("l", "must be a list, got str")
+    assert error_of(require_list, {"a": 1}, "l") == ("l", "must be a list, got dict")
+    assert error_of(require_list, "ab", "l") == ("l", "must be a list, got str")
 
 
 def test_short_keeps_error_lines_short():

@@ -24,7 +24,7 @@ from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS, best_index, rank_key, rank_order
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline, hold
-from dualgraph.physics.timeline.batch import BatchEvaluator, RuleRates, RuleTable
+from dualgraph.physics.timeline.batch import MASK_TASKS, BatchEvaluator, RuleRates, RuleTable
 
 EVALUATORS = ("batch", "python")  # the compiled batch evaluator (default), the Python engine (reference)
 _CHUNK = 1 << 15  # candidates per batch of the exhaustive enumeration
@@ -399,7 +399,7 @@ def local_assignment_values(
     search = _LocalSearch(job, _Scorer(job, evaluator, prefill=refine > 0), budget)  # refinements: most masks
     firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
     distinct = list(dict.fromkeys(firsts))
-    if budget.unlimited and len(distinct) > 1 and len(job.pending) <= 62:  # the starts' descents in lockstep
+    if budget.unlimited and len(distinct) > 1 and len(job.pending) <= MASK_TASKS:  # descents in lockstep
         search.ahead([(cur, job.pending) for cur in distinct], max_sweeps)
     for cur in distinct:  # each distinct start once, in order
         search.descend(cur, max_sweeps, job.pending)
@@ -438,7 +438,7 @@ class _LocalSearch:
         if not new:
             return
         scorer, arr, idx = self.scorer, np.asarray(new, dtype=np.int64), None
-        big = len(self.job.pending) > 62  # beyond bit masks: rate rows of the moves one by one
+        big = len(self.job.pending) > MASK_TASKS  # beyond bit masks: rate rows of the moves one by one
         if base is not None and big and scorer.evaluator == "batch" and scorer.est is None:
             idx = scorer.move_indices(base, arr)
         negobj, span = scorer.scores(arr, idx)

@@ -49,7 +49,7 @@ from dualgraph.physics.decision import Decision
 from dualgraph.physics.objective import DEFAULT_WEIGHTS
 from dualgraph.physics.scenario import Scenario
 from dualgraph.physics.timeline import Timeline
-from dualgraph.physics.timeline.batch import BatchEvaluator
+from dualgraph.physics.timeline.batch import MASK_TASKS, BatchEvaluator
 
 Key = tuple[float, float]  # (-objective, makespan): lower is better
 
@@ -237,7 +237,7 @@ def learned_search(  # noqa: C901
             used0 = budget.used - k
             arr = np.asarray(new[:k], dtype=np.int64)
             idx = None
-            if base is not None and scorer.est is None and len(pend) > 62:
+            if base is not None and scorer.est is None and len(pend) > MASK_TASKS:
                 idx = scorer.move_indices(base, arr)
             negobj, span = scorer.scores(arr, idx)
             for j, (a, v) in enumerate(zip(new[:k], zip(negobj.tolist(), span.tolist()), strict=True)):

@@ -120,6 +120,7 @@ class RuleTable:
         self.arrays = store.arrays()
 
 
+MASK_TASKS = 62  # RuleRates.many: up to this many pending tasks, a transmitter's tasks as an int64 mask
 _DENSE_MAX = 1 << 20  # RuleRates: largest N 2^P of the dense (i, mask) table (8 MiB of row ids)
 _PREFILL = 1 << 9  # RuleRates: up to this N 2^P, the first lookup computes every row of the table
 
@@ -195,7 +196,7 @@ class RuleRates:
         assigns = np.asarray(assigns, dtype=np.int64)
         k, n, p = len(assigns), self.n_uavs, len(self.pending)
         out = np.empty((k, n), dtype=np.int64)
-        if p > 62:
+        if p > MASK_TASKS:
             for c, a in enumerate(assigns.tolist()):
                 out[c] = self.indices(a)
             return out
@@ -210,8 +211,7 @@ class RuleRates:
             need = [im for im in pairs if im not in self._masks]
             if need:
                 tx_m = np.asarray(need, dtype=np.int64).reshape(-1, 2)
-                for (i, mk), vec in zip(need, self.batch(tx_m[:, 0], tx_m[:, 1]), strict=True):
-                    self._masks[(i, mk)] = self._store(("mask", i, mk), vec)  # type: ignore[arg-type]
+                self._compute(tx_m[:, 0], tx_m[:, 1])
             ids = np.asarray([self._masks[im] for im in pairs], dtype=np.int64)
             out[:] = ids[inv.reshape(-1)].reshape(k, n)
             return out
@@ -229,7 +229,7 @@ class RuleRates:
         a table of at most :data:`_PREFILL` keys, all of them (for searches that reach most of them: one call
         instead of one per batch; a single sweep pays more for it than it saves)."""
         dense, n = self._dense, self.n_uavs
-        assert dense is not None and self.batch is not None
+        assert dense is not None
         cols = np.arange(n, dtype=np.int64)[None, :]
         ids = dense[cols, masks]
         miss = ids < 0
@@ -239,10 +239,19 @@ class RuleRates:
             else:
                 keys = np.unique(masks[miss] * n + np.broadcast_to(cols, masks.shape)[miss])
             tx, mk = keys % n, keys // n
-            for i, m, vec in zip(tx.tolist(), mk.tolist(), self.batch(tx, mk), strict=True):
-                dense[i, m] = self._masks[(i, m)] = self._store(("mask", i, m), vec)  # type: ignore[arg-type]
+            dense[tx, mk] = self._compute(tx, mk)
             ids = dense[cols, masks]
         return ids
+
+    def _compute(self, tx: np.ndarray, masks: np.ndarray) -> list[int]:
+        """Compute the rows of the keys ``(tx[q], masks[q])`` in one :attr:`batch` call and store them;
+        their row ids, in order."""
+        assert self.batch is not None
+        out = []
+        for i, mk, vec in zip(tx.tolist(), masks.tolist(), self.batch(tx, masks), strict=True):
+            r = self._masks[(i, mk)] = self._store(("mask", i, mk), vec)  # type: ignore[arg-type]
+            out.append(r)
+        return out
 
     def _tasks(self, mask: int) -> tuple[int, ...]:
         return tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
