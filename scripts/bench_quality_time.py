@@ -80,8 +80,11 @@ class Learned:
         return self.last.decision
 
 
-def methods(group: str, policy) -> list[tuple[str, str, object]]:
-    """``(name, budget label, method)`` of one size group."""
+def methods(group: str, policy, prior: str = "dense") -> list[tuple[str, str, object]]:
+    """``(name, budget label, method)`` of one size group; ``prior``: how the learned search computes the
+    policy's logits (``dense``: the compiled kernel, ``traced``: the traced torch forward; the same logits
+    to float32 rounding), and ``learned_traced`` is the default search on the traced forward."""
+    fast = {"dense": True} if prior == "dense" else {"traced": True}
     out: list[tuple[str, str, object]] = [
         ("greedy", "", make_method("greedy")),
         ("heft", "", make_method("heft")),
@@ -90,19 +93,20 @@ def methods(group: str, policy) -> list[tuple[str, str, object]]:
         ("policy_k1", "", PolicyMethod(policy)),
         ("policy_k16_sim", "", PolicyMethod(policy, k=16, selector="simulator")),
         ("policy_search_local", "default", PolicyMethod(policy, plan="search_local")),
-        ("learned", "default", Learned(policy, own=False, traced=True)),
+        ("learned", "default", Learned(policy, own=False, **fast)),
+        ("learned_traced", "default", Learned(policy, own=False, traced=True)),
         ("policy_search", "default", PolicyMethod(policy, plan="search")),
     ]
     for b in BUDGETS[group]:
         out.append(("local_search", str(b), LocalSearch(max_evals=b)))
-        out.append(("learned", str(b), Learned(policy, max_evals=b, own=False, traced=True)))
+        out.append(("learned", str(b), Learned(policy, max_evals=b, own=False, **fast)))
     b = BUDGETS[group][-1]
     # ablations at the largest budget: the moves in a random order; one move per batch (no combining)
     out.append(
-        ("learned_random_order", str(b), Learned(policy, max_evals=b, own=False, traced=True, order="random"))
+        ("learned_random_order", str(b), Learned(policy, max_evals=b, own=False, order="random", **fast))
     )
     out.append(
-        ("learned_single_move", str(b), Learned(policy, max_evals=b, own=False, traced=True, combine=False))
+        ("learned_single_move", str(b), Learned(policy, max_evals=b, own=False, combine=False, **fast))
     )
     return out
 
@@ -112,8 +116,8 @@ def score(sc, dec) -> tuple[float, float, int]:
     return objective(out), out.makespan, out.n_success
 
 
-def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search):
-    meths = methods(group, policy)
+def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search, prior="dense"):
+    meths = methods(group, policy, prior)
     warm = scenario_for_seed(seed0 - 1, n, ms[-1], complexity)  # not one of the measured scenarios
     for _, _, m in meths:
         m.decide(warm)
@@ -201,14 +205,14 @@ LABELS = {
     "policy_k1": "policy K = 1", "policy_k16_sim": "policy K = 16 (simulator)",
     "policy_search_local": "policy + local search (search_local)", "learned": "learned search",
     "policy_search": "plan=search (learned, own X)", "learned_random_order": "learned, random move order",
-    "learned_single_move": "learned, one move per batch",
+    "learned_single_move": "learned, one move per batch", "learned_traced": "learned search (traced forward)",
 }  # fmt: skip
 
 
 COLORS = {
     "local_search": "#2ca02c", "learned": "#d62728", "policy_search": "#f4a6a6", "heft_all": "#8c564b",
     "learned_random_order": "#7f7f7f", "learned_single_move": "#ff7f0e", "policy_search_local": "#bcbd22",
-    "policy_k1": "#9467bd", "policy_k16_sim": "#1f77b4",
+    "policy_k1": "#9467bd", "policy_k16_sim": "#1f77b4", "learned_traced": "#e377c2",
 }  # fmt: skip  # the two searches in green / red; the rest from the shared style
 
 
@@ -264,6 +268,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/quality_time")
     ap.add_argument("--plot", action="store_true", help="only draw figures/quality_time from --out's summary")
     ap.add_argument("--figures", default="figures")
+    ap.add_argument(
+        "--prior", choices=("dense", "traced"), default="dense",
+        help="the learned search's forward: the compiled dense kernel (default) or the traced torch one",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     if args.plot:
         print(plot(Path(args.out) / "summary.csv", Path(args.figures)))
@@ -274,7 +282,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for group, n, ms, count in parse_groups(args.groups):
-        run_group(group, n, ms, count, args.seed0, args.complexity, policy, rows, LONG)
+        run_group(group, n, ms, count, args.seed0, args.complexity, policy, rows, LONG, args.prior)
         with open(out / "episodes.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
             w.writeheader()

@@ -43,6 +43,7 @@ from dualgraph.baselines.base import _decision
 from dualgraph.baselines.oracle import STRONG_RULE, SearchBudget, _job, _Scorer
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.env.observation import build_observation, obs_static
+from dualgraph.nn.dense import dense_assign
 from dualgraph.nn.encoder import GraphBatch
 from dualgraph.nn.policy import DualGraphPolicy, actions_to_decision, obs_to_batch
 from dualgraph.physics.decision import Decision
@@ -139,14 +140,23 @@ def policy_prior(
     timeline: Timeline | None,
     own: bool = True,
     traced: bool = False,
-) -> tuple[np.ndarray, Decision | None, GraphBatch]:
+    dense: bool = False,
+) -> tuple[np.ndarray, Decision | None, GraphBatch | None]:
     """One forward pass: the assignment head's log-probabilities ``[M, N]`` (float64; rows of started tasks
     included, unused), with ``own`` the greedy decision (the ``plan="epoch"`` decision at K = 1: topology
-    and split heads too; else ``None``), and the graph batch. ``traced``: the logits by
-    :func:`traced_assign_logits` (faster) instead of eager ``encode`` + head."""
+    and split heads too; else ``None``), and the graph batch. Without ``own``: ``traced``, the logits by
+    :func:`traced_assign_logits` (faster) instead of eager ``encode`` + head; ``dense``, by the compiled
+    :class:`~dualgraph.nn.dense.DenseAssign` on the observation's numpy arrays (fastest; no graph batch is
+    built, the third value is ``None``)."""
     tl = timeline if timeline is not None else Timeline(scenario)
     st = obs_static(scenario, scenario.n_tasks, max(scenario.n_uavs, 2))
-    g = obs_to_batch(build_observation(st, tl), policy.device)
+    obs = build_observation(st, tl)
+    n, m = scenario.n_uavs, scenario.n_tasks
+    if dense and not own:
+        z = dense_assign(policy)(obs)[:m, :n]
+        z = z - z.max(-1, keepdims=True)
+        return z - np.log(np.exp(z).sum(-1, keepdims=True)), None, None  # log-softmax
+    g = obs_to_batch(obs, policy.device)
     dec = None
     with torch.no_grad():
         if traced and not own:
@@ -156,7 +166,6 @@ def policy_prior(
             logits = policy.assign_head(enc, g)
             if own:
                 dec = actions_to_decision(policy.sample(g, enc, greedy=True), scenario, timeline)
-    n, m = scenario.n_uavs, scenario.n_tasks
     logp = torch.log_softmax(logits[0, :m, :n].double(), -1).cpu().numpy()
     return logp, dec, g
 
@@ -182,6 +191,7 @@ def learned_search(  # noqa: C901
     own: bool = True,
     traced: bool = False,
     combine: bool = True,
+    dense: bool = False,
 ) -> SearchResult:
     """The learned search of the module docstring: one decision from ``timeline`` (``None``: t = 0).
 
@@ -206,6 +216,8 @@ def learned_search(  # noqa: C901
             per task: every prefix) and move to the best of all (default; ``False``: the best single move).
         traced: the assignment logits by :func:`traced_assign_logits` (about 2x faster after a one-off
             trace; only with ``own=False``).
+        dense: the assignment logits by the compiled :class:`~dualgraph.nn.dense.DenseAssign` (faster
+            still, no torch call; only with ``own=False``; the same logits to float32 rounding).
 
     Returns:
         a :class:`SearchResult`.
@@ -218,7 +230,7 @@ def learned_search(  # noqa: C901
     if order not in ("policy", "random"):
         raise ValueError(f"order: must be 'policy' or 'random', got {order!r}")
     budget = SearchBudget(max_evals, max_ms)
-    logp, own_dec, _ = policy_prior(policy, scenario, timeline, own=own, traced=traced)
+    logp, own_dec, _ = policy_prior(policy, scenario, timeline, own=own, traced=traced, dense=dense)
     job = _job(scenario, timeline, rule, w_success, w_time)
     pend = list(job.pending)
     n = scenario.n_uavs
