@@ -6,8 +6,12 @@ test, not run yet, and the score ``killed / (killed + survived + no tests)`` ove
 Mutants argued equivalent (listed in ``scripts/mutation_equivalent.txt``, one mutmut name per line with the
 argument after a ``#``) are left out of the score and counted apart.
 
-Usage: ``python scripts/mutation_score.py [--survivors] [--module PREFIX ...]``; ``--pending`` prints the
-names of the mutants not run yet and the survivors instead (``mutmut run $(... --pending)`` re-runs them).
+Usage: ``python scripts/mutation_score.py [--survivors] [--module PREFIX ...] [--earlier DIR ...]``;
+``--pending`` prints the names of the mutants not run yet and the survivors instead (``mutmut run $(...
+--pending)`` re-runs them). ``--earlier DIR``: a copy of ``mutants/src`` kept from an earlier run (``cp -r
+mutants/src DIR`` before a named re-run, which forgets the other mutants' results): a mutant the current
+results have not run takes its result there, for the modules whose mutated source is the same file (tests
+may have been added since, which can only turn a survivor into a kill).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import argparse
 import json
 import time
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,12 +40,23 @@ def equivalent_names() -> set[str]:
     return {line for line in lines if line}
 
 
-def results() -> dict[str, dict[str, int | None]]:
-    """``{module: {mutant name: exit code}}`` for every mutated file of the physical model."""
+def results(earlier: Sequence[Path] = ()) -> dict[str, dict[str, int | None]]:
+    """``{module: {mutant name: exit code}}`` for every mutated file of the physical model; mutants not
+    run take their result from the ``earlier`` copies (newest first) whose mutated source is unchanged."""
     out = {}
     for meta in sorted(MUTANTS.glob("dualgraph/physics/**/*.py.meta")):
-        module = ".".join(meta.relative_to(MUTANTS).with_suffix("").with_suffix("").parts)
+        rel = meta.relative_to(MUTANTS)
+        module = ".".join(rel.with_suffix("").with_suffix("").parts)
         codes = _read(meta)["exit_code_by_key"]
+        source = meta.with_suffix("").read_bytes()
+        for old in earlier:
+            old_meta = old / rel
+            if not old_meta.exists() or old_meta.with_suffix("").read_bytes() != source:
+                continue  # another version of the module: its mutant names mean other changes
+            old_codes = _read(old_meta)["exit_code_by_key"]
+            for name, code in codes.items():
+                if code is None and old_codes.get(name) is not None:
+                    codes[name] = old_codes[name]
         if codes:
             out[module] = codes
     return out
@@ -65,12 +81,16 @@ def main() -> None:
         action="store_true",
         help="only print the names of the mutants not run yet and the survivors (for `mutmut run NAMES`)",
     )
+    ap.add_argument(
+        "--earlier", nargs="*", type=Path, default=(),
+        help="copies of mutants/src from earlier runs (newest first) for the mutants not run now",
+    )  # fmt: skip
     args = ap.parse_args()
     if not MUTANTS.exists():
         raise SystemExit("no mutmut results: run `make mutation` (or `mutmut run`) first")
     equivalent = equivalent_names()
     if args.pending:
-        for module, codes in results().items():
+        for module, codes in results(args.earlier).items():
             if not args.module or module.startswith(tuple(args.module)):
                 print("\n".join(n for n, code in codes.items() if code in (None, 0) and n not in equivalent))
         return
@@ -78,7 +98,7 @@ def main() -> None:
     survivors = []
     head = ("killed", "surv.", "no test", "equiv.", "not run", "score")
     print(f"{'module':44s} " + " ".join(f"{h:>7s}" for h in head))
-    for module, codes in results().items():
+    for module, codes in results(args.earlier).items():
         if args.module and not module.startswith(tuple(args.module)):
             continue
         c: Counter[str] = Counter()

@@ -8,6 +8,8 @@ Each test states one rule with numbers and fails if that rule is changed in
 from __future__ import annotations
 
 import math
+import warnings
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -216,9 +218,11 @@ def _stress(seed: int) -> tuple[np.ndarray, alk.Segments]:
 def test_kkt_iterations_converge_in_few_steps(monkeypatch):
     """Newton converges quadratically from the documented starts: on 300 stress instances the joint
     iteration needs at most 12 evaluations of ``stationarity`` (measured: 11) and the safeguarded nested
-    search at most 45 (measured: 40); in the usual regime ``R_min << b`` (``u`` < 0.01 on every link) the
-    joint one needs at most 3 (its docstring: 2-3). A start or step that is off still converges, but slowly:
-    this is what tells it apart. Both give the same optimum (1e-12)."""
+    search at most 45 (measured: 40), 7000 in all (measured: 6885; its start ``b ~ sqrt(c)`` with the
+    first-order step to the mean multiplier, or its stop, changed: 7180 and more); in the usual regime
+    ``R_min << b`` (``u`` < 0.01 on every link) the joint one needs at most 3 (its docstring: 2-3). A start or
+    step that is off still converges, but slowly: this is what tells it apart. Both give the same optimum
+    (1e-12)."""
     calls, depth, orig = [0], [0], alk.stationarity
 
     def counted(ell):
@@ -232,6 +236,7 @@ def test_kkt_iterations_converge_in_few_steps(monkeypatch):
     monkeypatch.setattr(alk, "stationarity", counted)
     joint = alk.kkt_joint
     worst = {"joint": 0, "nested": 0}
+    total = 0
     for seed in range(300):
         g, sg = _stress(seed)
         calls[0] = 0
@@ -246,11 +251,233 @@ def test_kkt_iterations_converge_in_few_steps(monkeypatch):
             calls[0] = 0
             nested, messages = alk.kkt_bandwidth(g, sg, N0, R_MIN)
         worst["nested"] = max(worst["nested"], calls[0])
+        total += calls[0]
         assert messages == [] and np.allclose(nested, b, rtol=1e-12, atol=0)
-    assert worst["joint"] <= 12 and worst["nested"] <= 45, worst
+    assert worst["joint"] <= 12 and worst["nested"] <= 45 and total <= 7000, (worst, total)
     for seed in range(50):  # R_min << b: wide budgets, strong links
         rng = np.random.default_rng(seed)
         g = np.exp(rng.uniform(np.log(10.0), np.log(1e4), 4))
         sg = alk.Segments(np.zeros(4, dtype=int), np.array([20.0]), np.ones(1))
         calls[0] = 0
         assert joint(g, sg, N0, 1e-4) is not None and calls[0] <= 3, calls[0]
+
+
+# ---------------------------------------------------------------- stationarity, Newton starts, extreme inputs
+
+
+def _q_over_u2(u: float) -> float:
+    """``q(u) / u^2 = sum_k (-u)^k / (k + 2)!`` in exact rationals (12 terms: error < 1e-30 below 0.01)."""
+    x = Fraction(u)
+    return float(sum(Fraction((-1) ** k, math.factorial(k + 2)) * x**k for k in range(12)))
+
+
+def test_stationarity_series_is_exact_to_rounding():
+    """``dF / d ln u = u^2 / q(u)`` below ``u = 0.01`` by the Taylor series of ``q / u^2`` (7 terms: the next,
+    ``u^7 / 9!``, is < 3e-20): within 1.5 eps of the exact value on 200 points of [1e-3, 0.01), and
+    ``F = u + 2 ln u + ln(q / u^2)`` within 4 eps of ``|F|``. Even a wrong ``u^6`` coefficient (-1/5040 for
+    1/40320) moves ``q / u^2`` by 2.2e-4 u^6, ~2 eps at u = 0.0099."""
+    ell = np.log(np.linspace(1e-3, 0.00999, 200))
+    u = np.exp(ell)
+    f, dfdl = alk.stationarity(ell)
+    s = np.array([_q_over_u2(x) for x in u.tolist()])
+    np.testing.assert_allclose(dfdl, 1.0 / s, rtol=1.5 * EPS, atol=0)
+    np.testing.assert_allclose(f, u + 2.0 * ell + np.log(s), rtol=4 * EPS, atol=0)
+
+
+def test_stationarity_mixes_both_forms_silently():
+    """With some ``u >= 0.01`` the closed form ``q / u = 1 + expm1(-u) / u`` is evaluated on every entry and
+    the series then overwrites those below 0.01, where the closed form cancels: ``u = 1e-20`` gives
+    ``q / u = 0`` (log of 0, division by 0) and ``u = e^-800 = 0`` gives 0 / 0. Neither may warn, and
+    each small entry equals its series-only value: ``F = 2 ln u - ln 2`` (to 1e-20), ``dF / d ln u = 2``."""
+    ell = np.array([-800.0, math.log(1e-20), 0.0, 5.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        f, dfdl = alk.stationarity(ell)
+    assert f[:2].tolist() == pytest.approx([-1600.0 - math.log(2.0), 2 * math.log(1e-20) - math.log(2.0)])
+    assert dfdl[:2].tolist() == [2.0, 2.0]
+    # u = 1: F = 1 + ln(e^-1) = 0 (q(1) = e^-1), dF / d ln u = 1 / q(1) = e
+    assert f[2] == pytest.approx(0.0, abs=1e-15) and dfdl[2] == pytest.approx(math.e, rel=1e-15)
+
+
+def _extreme(seed: int, e: float) -> tuple[np.ndarray, alk.Segments, float, float]:
+    """1-2 transmitters with 1-4 out-links: gains, budgets, ``N0`` and ``R_min`` over ``10^-e .. 10^e``."""
+    rng = np.random.default_rng(seed)
+    n_tx = int(rng.integers(1, 3))
+    seg = np.repeat(np.arange(n_tx), rng.integers(1, 5, n_tx))
+    lo, hi = sorted(rng.uniform(-e, e, 2))
+    g = 10 ** rng.uniform(lo, hi, len(seg))
+    budgets = 10 ** rng.uniform(-e, e, n_tx)
+    return g, alk.Segments(seg, budgets, np.ones(n_tx)), 10 ** rng.uniform(-e, e), 10 ** rng.uniform(-e, e)
+
+
+def _log_mu(b: np.ndarray, g: np.ndarray, n0: float, r_min: float) -> np.ndarray:
+    """``ln(-pmin'(b)) = ln(N0 / g) + u + ln q(u)``, ``q(u) = u - 1 + e^-u``, in plain floats (series for
+    ``u < 0.5``): the multiplier each link sees, independent of ``stationarity``."""
+    out = []
+    for bj, gj in zip(b.tolist(), g.tolist(), strict=True):
+        u = LN2 * r_min / bj
+        log_q = 2 * math.log(u) + math.log(_q_over_u2(u)) if u < 0.5 else math.log(u + math.expm1(-u))
+        out.append(math.log(n0) - math.log(gj) + u + log_q)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("e", [15, 30, 45])
+def test_kkt_optimum_on_extreme_instances(e, monkeypatch):
+    """The KKT point of eq. eqPowerLowerBound under the budget, on 100 instances with every input over
+    ``10^-e .. 10^e`` (``u = ln2 R_min / b`` from 1e-84 to 3e88 at e = 45): the joint iteration (where it
+    converges) and the safeguarded nested search both return ``sum_j b_j = B_i`` (1e-14) with one multiplier
+    per transmitter, ``ln(-pmin'(b_ij))`` equal over j to 1e-12 relative (measured: 2e-14), without a message
+    or a RuntimeWarning. For ``e <= 15`` the joint iteration always converges (measured: it gives up on 1 of
+    100 at e = 30, 11 at e = 45)."""
+    nested = alk.kkt_bandwidth
+    for seed in range(100):
+        g, sg, n0, r_min = _extreme(seed, e)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            joint = alk.kkt_joint(g, sg, n0, r_min)
+            with monkeypatch.context() as mp:
+                mp.setattr(alk, "kkt_joint", lambda *a: None)
+                b, messages = nested(g, sg, n0, r_min)
+        assert messages == [], (seed, messages)
+        assert joint is not None or e > 15, seed
+        for x in (b,) if joint is None else (b, joint):
+            np.testing.assert_allclose(sg.sum(x), sg.B, rtol=1e-14, atol=0)
+            log_mu = _log_mu(x, g, n0, r_min)
+            for s in range(sg.n):
+                t = log_mu[sg.seg == s]
+                assert np.ptp(t) <= 1e-12 * (1.0 + np.max(np.abs(t))), (seed, s, t)
+
+
+def _counted_stationarity(monkeypatch) -> list[int]:
+    """Count the top-level calls of ``stationarity`` (it recurses on its small entries)."""
+    calls, depth, orig = [0], [0], alk.stationarity
+
+    def counted(ell):
+        calls[0] += depth[0] == 0
+        depth[0] += 1
+        try:
+            return orig(ell)
+        finally:
+            depth[0] -= 1
+
+    monkeypatch.setattr(alk, "stationarity", counted)
+    return calls
+
+
+def _u_family(seed: int, u_max: float) -> tuple[np.ndarray, alk.Segments, float]:
+    """One transmitter, 2-6 links (gains 1e-3..1e4), B = 10 MHz, ``R_min`` set so that the largest ``u`` of
+    the closed-form start ``b_j = B sqrt(c_j) / sum sqrt(c)`` is ``u_max`` times U(0.1, 1)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 7))
+    root = np.sqrt(N0 / np.exp(rng.uniform(np.log(1e-3), np.log(1e4), n)))
+    r_min = u_max * rng.uniform(0.1, 1.0) / (LN2 * root.sum() / 10.0 / root.min())
+    return N0 / root**2, alk.Segments(np.zeros(n, dtype=int), np.array([10.0]), np.ones(1)), r_min
+
+
+def test_kkt_joint_start_takes_two_steps_for_small_u(monkeypatch):
+    """The joint iteration's start (its docstring, as :func:`kkt_scalar`'s): ``ln u_j`` of the closed form
+    plus, when every ``u < 1``, the first-order correction ``(n a / B - u_j) / 3`` from
+    ``F(u) = 2 ln u - ln 2 + 2u / 3 + O(u^2)``. Its error is O(u^2), so for ``u < 0.05`` one Newton step
+    reaches ``|step| <= 1e-9`` and a second evaluation of ``stationarity`` confirms it: 2 evaluations on at
+    least 195 of 200 instances (measured: 198). Without the correction, or with a wrong sign or factor in it,
+    at most 48 of 200 manage (3 or more on the rest). For ``u`` up to 2 (the correction off above 1) every
+    instance needs at most 5 (measured: 5; a start off by 1 in ``ln u`` needs 7)."""
+    calls = _counted_stationarity(monkeypatch)
+    two = 0
+    for seed in range(200):
+        g, sg, r_min = _u_family(seed, 0.05)
+        calls[0] = 0
+        assert alk.kkt_joint(g, sg, N0, r_min) is not None
+        two += calls[0] == 2
+    assert two >= 195, two
+    for seed in range(200):
+        g, sg, r_min = _u_family(seed, 2.0)
+        calls[0] = 0
+        assert alk.kkt_joint(g, sg, N0, r_min) is not None and calls[0] <= 5, (seed, calls[0])
+
+
+def _one_tx(g: list[float], budget: float) -> alk.Segments:
+    return alk.Segments(np.zeros(len(g), dtype=int), np.array([budget]), np.ones(1))
+
+
+@pytest.mark.parametrize(
+    "g, budget, r_min",
+    [([1.0], 1e-170, 1 / LN2), ([1.0, 3.0], 1e-170, 1 / LN2), ([1.0, 3.0], 1.185e-170, 1 / LN2),
+     ([5.459644013833082e-05], 2.0907324145004782e-188, 5.5434544200483495)],
+)  # fmt: skip
+def test_kkt_underflowing_weights_are_silent(g, budget, r_min, monkeypatch):
+    """A budget far below ``ln2 R_min`` (``u = a / b ~ 1e170``): the weights ``b / (dF / d ln u) ~ b^2 / a``
+    and ``dG / dt`` underflow to 0, so the joint iteration's ``t`` and the nested search's Newton step are
+    ``x / 0`` (``0 / 0`` where the gap rounds to exactly 0: the last two instances). Both handle it without a
+    RuntimeWarning: the joint iteration gives up (``None``), the nested search bisects to
+    ``b_j = B / n`` (``F(u) ~ u``: the ``ln 3`` between the links is nothing against ``u``)."""
+    g_arr, sg = np.array(g), _one_tx(g, budget)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert alk.kkt_joint(g_arr, sg, 1.0, r_min) is None
+        monkeypatch.setattr(alk, "kkt_joint", lambda *a: None)
+        b, messages = alk.kkt_bandwidth(g_arr, sg, 1.0, r_min)
+    assert messages == [] and b == pytest.approx([budget / len(g)] * len(g), rel=1e-12)
+
+
+def test_kkt_overflowing_bandwidth_falls_back_to_the_equal_split():
+    """``B = 1e300`` MHz against ``ln2 R_min = 1e-16``: the optimum ``b = (2/3, 1/3) B`` (``R_min << b``:
+    ``b ~ sqrt(c)``, c = (1, 1/4)) is a float, but the iterate ``b = a e^(-ln u)`` overflows
+    (``ln u < -709``). The joint iteration returns ``None`` without a warning; the nested search's last check
+    (``b`` finite and > 0) then gives the equal split ``B / n`` with its message."""
+    for g in ([1.0, 4.0], [1.0, 4.0, 9.0]):
+        sg = _one_tx(g, 1e300)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert alk.kkt_joint(np.array(g), sg, 1.0, 1e-16 / LN2) is None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the nested search's own b = a e^-ell overflows too
+            b, messages = alk.kkt_bandwidth(np.array(g), sg, 1.0, 1e-16 / LN2)
+        assert messages == ["kkt: non-finite bandwidth; equal split used instead"]
+        assert b.tolist() == pytest.approx([1e300 / len(g)] * len(g), rel=1e-15)
+
+
+def test_kkt_multiplier_search_reports_its_cap():
+    """The nested search stops after 100 multiplier steps and says so with ``max_i |sum_j b_ij - B_i| / B_i``
+    of its last iterate. An instance that reaches the cap (gains 1e-164..3e221: ``u`` up to 3e11 at the
+    returned point, far beyond any finite power): the message, with a relative gap far above 1 (measured:
+    3.69e8; the gap times B instead would be 0.1)."""
+    g = np.array([1.3713079339966192e-37, 3.770809919671754e147, 9.571052005663422e-47, 2.933156301437818e115,
+                  1.4242737858875474e-159, 1.4324333430369343e-42, 7.282647897776198e-111,
+                  1.0939701012384156e-164, 3.268321876922701e221])  # fmt: skip
+    budgets = np.array([8.732898832327714e-11, 1.2392835131553329e-06, 1.6616647237007203e-05])
+    sg = alk.Segments(np.array([0, 0, 1, 1, 1, 2, 2, 2, 2]), budgets, np.ones(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        b, messages = alk.kkt_bandwidth(g, sg, 1.5244249649991716e-06, 0.00134623110927979)
+    assert len(messages) == 1, messages
+    head, _, value = messages[0].rpartition(" = ")
+    assert head == "kkt: multiplier search stopped at max |sum b - B| / B"
+    assert value == f"{float(value):.2e}" and float(value) > 1.0
+    np.testing.assert_allclose(sg.sum(b), budgets, rtol=1e-14)
+
+
+def test_directed_links_drop_self_pairs():
+    """eq. eqActiveTxLinkSet: both directions of every retained pair ``i != j``, sorted; a pair ``(k, k)``
+    is no link (decoded from ``key = i * base + j`` by ``key // base`` and ``key % base``)."""
+    dec = Decision((), ((2, 2), (0, 3), (1, 1), (3, 0)), ())
+    assert al.directed_links(dec).tolist() == [[0, 3], [3, 0]]
+    assert al.directed_links(Decision((), ((0, 0),), ())).shape == (0, 2)
+
+
+@pytest.mark.parametrize("seed, e", [(24, 60), (50, 100)])
+def test_kkt_nested_search_ends_on_its_bracket(seed, e, monkeypatch):
+    """Where rounding keeps ``|sum b - B|`` above ``1e-14 B`` (``|t| = |ln mu|`` 162 and 472 here: one ulp
+    of ``t`` moves the gap by ~1e-14 B), the nested search ends when its bracket closes,
+    ``hi - lo <= 4e-16 (1 + |t|)``; for that ``lo`` must rise to ``t`` on every positive gap, however small
+    in MHz (2.8e-6 MHz of B = 2.3e8 MHz on the first instance, ``R_min << b``). Then it stops without a
+    message at the KKT point (multipliers equal to 1e-12)."""
+    g, sg, n0, r_min = _extreme(seed, e)
+    monkeypatch.setattr(alk, "kkt_joint", lambda *a: None)
+    b, messages = alk.kkt_bandwidth(g, sg, n0, r_min)
+    assert messages == []
+    np.testing.assert_allclose(sg.sum(b), sg.B, rtol=1e-14, atol=0)
+    log_mu = _log_mu(b, g, n0, r_min)
+    for s in range(sg.n):
+        t = log_mu[sg.seg == s]
+        assert np.ptp(t) <= 1e-12 * (1.0 + np.max(np.abs(t))), (s, t)

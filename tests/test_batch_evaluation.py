@@ -441,3 +441,93 @@ def test_transmitter_rate_batches_without_links():
     sc = generate_scenario(np.random.default_rng(21), 3, 2, 0.5)
     tr = TransmitterRates(sc, ())
     assert tr.many([(0, []), (1, [(0, ((1, 1.0),))])]).tolist() == [[0.0] * 3] * 2
+
+
+def test_flight_model_of_the_fresh_state_and_its_refusal():
+    """At t = 0 the evaluator's state is a fresh Timeline of the asked flight model (not the default);
+    an unknown model is refused by that Timeline, and with a given timeline by the evaluator itself."""
+    from dualgraph.physics.timeline.engine import FLIGHT_MODELS
+
+    sc = generate_scenario(np.random.default_rng(22), 2, 3, 0.0)
+    ev = BatchEvaluator(sc, flight_model="trapezoid")
+    assert ev.timeline.flight_model == ev.flight_model == "trapezoid"
+    with pytest.raises(ValueError) as e:
+        BatchEvaluator(sc, flight_model="warp")
+    assert str(e.value) == f"flight_model: must be one of {FLIGHT_MODELS}, got 'warp'"
+    with pytest.raises(ValueError) as e:
+        BatchEvaluator(sc, Timeline(sc), flight_model="warp")
+    assert str(e.value) == "flight_model: must be 'constant' or 'trapezoid', got 'warp'"
+
+
+def test_evaluate_core_call_defaults_and_an_equal_scenario_object():
+    """BatchEvaluator.evaluate called directly (as the list-scheduling partial evaluator does): finish times
+    only on request (default off), on-time counts as integers; the constants come from the scenario given
+    (its own cache), so an equal scenario object (a JSON round trip) with a timeline built on the original
+    gives the same numbers."""
+    from dualgraph.physics.timeline.batch import RowStore, _rate_matrix
+
+    rng = np.random.default_rng(23)
+    sc = generate_scenario(rng, 3, 5, 0.5)
+    decs = [_random_decision(sc, rng) for _ in range(3)]
+    ev = BatchEvaluator(sc)
+    store = RowStore()
+    row_of = np.asarray([[store.add(row) for row in d.split] for d in decs], dtype=np.int64)
+    mats = [_rate_matrix(allocate(sc, pending_loads(d, range(5))).rates, 3) for d in decs]
+    assign = np.asarray([d.assign for d in decs], dtype=np.int64)
+    rate_idx = np.arange(9, dtype=np.int64).reshape(3, 3)
+    res = ev.evaluate(assign, row_of, store.arrays(), np.concatenate(mats), rate_idx, W)
+    assert res.finish is None
+    assert res.n_success.dtype == np.int64
+    ref = ev.decisions(decs, W)
+    np.testing.assert_array_equal(res.objective, ref.objective)
+    np.testing.assert_array_equal(res.n_success, ref.n_success)
+    tl = _mid_state(sc, rng, "constant", 1)
+    again = Scenario.from_dict(sc.to_dict())
+    assert again == sc and again is not sc
+    a = BatchEvaluator(again, tl).decisions(decs, W, finish=True)
+    b = BatchEvaluator(sc, tl).decisions(decs, W, finish=True)
+    np.testing.assert_array_equal(a.finish, b.finish)
+    np.testing.assert_array_equal(a.objective, b.objective)
+
+
+def test_rule_rate_keys_past_int64_are_looked_up_mask_by_mask():
+    """RuleRates.many keys a transmitter's row as one int64 ``mask N + i`` only while P + bit_length(N) <= 62:
+    at N = 3 and P = 62 pending tasks UAV 0 sensing all of them has the key 3 (2^62 - 1) > 2^63, so the masks
+    are looked up one by one; every row is then the key's own (here a row naming its key: i, |tasks|,
+    sum of tasks)."""
+    n, p = 3, 62
+
+    def row(i, tasks):
+        return np.array([i, len(tasks), sum(tasks)], dtype=float)
+
+    def rows_of(tx, masks):  # the batch form: the same rows, keys as bit masks over the pending tasks
+        return np.stack(
+            [row(int(i), tuple(a for a in range(p) if int(mk) >> a & 1)) for i, mk in zip(tx, masks)]
+        )
+
+    rr = RuleRates(row, n, range(p), rows_of)
+    assigns = np.asarray([[0] * p, [1] * 31 + [2] * 31])
+    ids = rr.many(assigns)  # ids first: the matrix grows with the lookups
+    got = rr.matrix[ids]
+    assert got[0].tolist() == [[0, 62, 1891], [1, 0, 0], [2, 0, 0]]  # 0 + 1 + ... + 61 = 1891
+    assert got[1].tolist() == [[0, 0, 0], [1, 31, 465], [2, 31, 1426]]  # 0..30: 465; 31..61: 1426
+
+
+def test_finishes_of_a_run_without_epochs_are_no_later_epochs():
+    """Timeline.run: only a run with ``stop_at_epoch`` records finishes as epochs. After a pause
+    (``before=t``) in which a task finished while others had not started, an epoch run stops at a later
+    completion, never at the one the pause passed."""
+    sc = generate_scenario(np.random.default_rng(25), 2, 6, 0.0)
+    dec = mean_split_decision(sc, [0, 1, 0, 1, 0, 1], sc.candidate_pairs)
+    rates = allocate(sc, dec).rates
+    ref = Timeline(sc)
+    ref.apply(dec.assign, dec.split, rates)
+    ref.run()
+    first = min(ref.finish)
+    assert any(s > first for s in ref.start)  # some task starts after the first completion
+    tl = Timeline(sc)
+    tl.apply(dec.assign, dec.split, rates)
+    tl.run(before=math.nextafter(first, math.inf))
+    assert tl.finish.count(first) == 1 and tl.unstarted  # the pause saw the first completion
+    assert tl.run(stop_at_epoch=True) is False
+    assert tl.now > first and tl.now in ref.finish

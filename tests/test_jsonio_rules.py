@@ -79,3 +79,22 @@ def test_size_limit_and_encodings(tmp_path):
         assert error_of(read_text, f) == (str(f), "is UTF-16 text; save it as UTF-8")
     f.write_bytes(b"\xef\xbb\xbf[7]")
     assert read_text(f) == "[7]"
+
+
+def test_a_duplicate_key_is_located_past_repeated_strings_of_an_array():
+    """The place of a duplicate key is the repeated key of its object: strings of an array (after commas
+    as well) are values, never keys, so a repeated array item is no duplicate. '{"x": ["a", "b", "b"],
+    "x": 1}': the second "x" at offset 23, line 1 column 24."""
+    text = '{"x": ["a", "b", "b"], "x": 1}'
+    reason = "invalid JSON at line 1 column 24: duplicate key 'x' in an object"
+    assert error_of(parse_json, text, "k") == ("k", reason)
+
+
+@pytest.mark.parametrize("text", ["[1e999\u0669]", "[1e999\u0669], 1e999", '[1e999\u0669, {}"a"]'])
+def test_a_number_followed_by_a_non_ascii_digit_is_located_where_the_decoder_reads_it(text):
+    """The place scan reads numbers as the decoder does, ASCII digits only: in "[1e999" followed by an
+    Arabic-Indic digit the decoder reads the number 1e999 at offset 1 (line 1, column 2), and so does the
+    scan — also when a second 1e999 or a string after a closed object follows (the scan must stop at the
+    first)."""
+    reason = "invalid JSON at line 1 column 2: the number 1e999 overflows a float"
+    assert error_of(parse_json, text, "t") == ("t", reason)

@@ -26,9 +26,9 @@ MAX_JSON_INT_DIGITS = 400
 _STRING = json.JSONDecoder()  # reads one string token (raw_decode at its opening quote)
 _SCAN = re.compile(r'\\.|["\[\]{}]')  # an escape pair, a quote or a bracket
 # the tokens outside strings: a string's opening quote, punctuation, a constant or a number as the decoder
-# reads them (json.scanner.NUMBER_RE), or any other bare word
+# reads them (json.scanner.NUMBER_RE with ASCII digits only, as its C scanner), or any other bare word
 _TOKEN = re.compile(
-    r'"|[{}\[\]:,]|NaN|-?Infinity|-?(?:0|[1-9]\d*)(?:\.\d+)?(?:[eE][-+]?\d+)?|[^\s"{}\[\]:,]+'
+    r'"|[{}\[\]:,]|NaN|-?Infinity|-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][-+]?[0-9]+)?|[^\s"{}\[\]:,]+'
 )
 
 

@@ -85,8 +85,11 @@ def _finalize_many(
 @njit(cache=True)
 def _entries(tx, masks, pending, n, row_ptr, row_j, row_x):
     """The ``(task, j, x)`` entries (CSR by key) of keys ``(tx[q], masks[q])`` under a rule table: bit a of
-    the mask is pending task ``pending[a]`` (increasing), its split row the table's row ``m N + i``."""
+    the mask is pending task ``pending[a]`` (increasing), its split row the table's row ``m N + i``; one
+    mask per transmitter (else a named ValueError: nothing is read past either array)."""
     k = tx.shape[0]
+    if masks.shape[0] != k:
+        raise ValueError("masks: one mask per transmitter expected (tx and masks differ in length)")
     cnt = 0
     for q in range(k):
         for a in range(pending.shape[0]):
@@ -311,7 +314,7 @@ class TransmitterRates:
     def _finalize(self, tx: np.ndarray, entries: tuple, loads: list | None) -> np.ndarray:
         k, n = len(tx), self.n_uavs
         out = np.zeros((k, n))
-        if not self.compiled:  # pragma: no cover - Python >= 3.12: the per-key path
+        if not self.compiled:  # Python >= 3.12, or the "allocate" path: the per-key path
             ptr, ts, js, xs = entries
             for q, i in enumerate(tx.tolist()):
                 rows: dict[int, list] = {}
