@@ -10,8 +10,8 @@ Usage: ``python scripts/mutation_score.py [--survivors] [--module PREFIX ...] [-
 ``--pending`` prints the names of the mutants not run yet and the survivors instead (``mutmut run $(...
 --pending)`` re-runs them). ``--earlier DIR``: a copy of ``mutants/src`` kept from an earlier run (``cp -r
 mutants/src DIR`` before a named re-run, which forgets the other mutants' results): a mutant the current
-results have not run takes its result there, for the modules whose mutated source is the same file (tests
-may have been added since, which can only turn a survivor into a kill).
+results have not run takes its result there if its function is unchanged (mutmut's hash of the function;
+tests may have been added since, which can only turn a survivor into a kill).
 """
 
 from __future__ import annotations
@@ -42,20 +42,23 @@ def equivalent_names() -> set[str]:
 
 def results(earlier: Sequence[Path] = ()) -> dict[str, dict[str, int | None]]:
     """``{module: {mutant name: exit code}}`` for every mutated file of the physical model; mutants not
-    run take their result from the ``earlier`` copies (newest first) whose mutated source is unchanged."""
+    run take their result from the ``earlier`` copies (newest first) where their function is unchanged
+    (mutmut's hash of the function's source is the same)."""
     out = {}
     for meta in sorted(MUTANTS.glob("dualgraph/physics/**/*.py.meta")):
         rel = meta.relative_to(MUTANTS)
         module = ".".join(rel.with_suffix("").with_suffix("").parts)
-        codes = _read(meta)["exit_code_by_key"]
-        source = meta.with_suffix("").read_bytes()
+        now = _read(meta)
+        codes, hashes = now["exit_code_by_key"], now.get("hash_by_function_name", {})
         for old in earlier:
-            old_meta = old / rel
-            if not old_meta.exists() or old_meta.with_suffix("").read_bytes() != source:
-                continue  # another version of the module: its mutant names mean other changes
-            old_codes = _read(old_meta)["exit_code_by_key"]
+            if not (old / rel).exists():
+                continue
+            before = _read(old / rel)
+            old_codes, old_hashes = before["exit_code_by_key"], before.get("hash_by_function_name", {})
             for name, code in codes.items():
-                if code is None and old_codes.get(name) is not None:
+                func = name[len(module) + 1 :].rsplit("__mutmut_", 1)[0]
+                same = func in hashes and hashes[func] == old_hashes.get(func)
+                if code is None and same and old_codes.get(name) is not None:
                     codes[name] = old_codes[name]
         if codes:
             out[module] = codes
