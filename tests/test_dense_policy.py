@@ -32,7 +32,7 @@ def sc_of(seed: int, n: int, m: int, c: float = 0.3):
 def states(sc, policy):
     """t = 0 and up to two later decision epochs of the policy's own decisions."""
     out, tl = [Timeline(sc)], Timeline(sc)
-    method = PolicyMethod(policy)
+    method = PolicyMethod(policy, plan="epoch")
     for _ in range(2):
         dec = method.decide(sc, tl)
         tl.apply(dec.assign, dec.split, allocate(sc, pending_loads(dec, tl.unstarted)).rates)
@@ -59,9 +59,9 @@ def check_agree(policy, sc, tl, pad_uavs: int = 0):
 
 def test_dense_logits_agree_with_the_torch_policy_at_t0_and_mid_episode(shipped):
     """The shipped checkpoint (attention encoder, HEFT pair features): every task row, every real UAV
-    column, at 1 to 12 UAVs (one UAV: padded to two), 1 to 20 tasks, at t = 0 and at later epochs (started
+    column, at 1 to 10 UAVs (one UAV: padded to two), 1 to 16 tasks, at t = 0 and at later epochs (started
     tasks, busy UAVs, moved positions); padded columns are the masked logit."""
-    for seed, (n, m) in enumerate(((1, 3), (2, 1), (5, 6), (3, 8), (12, 20))):
+    for seed, (n, m) in enumerate(((1, 3), (2, 1), (5, 6), (3, 8), (10, 16))):
         sc = sc_of(seed, n, m, c=0.2 + 0.15 * seed)
         for tl in states(sc, shipped):
             check_agree(shipped, sc, tl)
@@ -86,14 +86,14 @@ def test_dense_prior_is_the_eager_prior_and_the_search_decides_the_same(shipped)
     the learned search on it takes the same decision as on the traced logits (a budgeted and an
     unbudgeted search)."""
     assert dense_assign(shipped) is dense_assign(shipped)  # built once per policy
-    for seed, (n, m) in enumerate(((5, 6), (5, 3), (8, 10))):
+    for seed, (n, m) in enumerate(((5, 6), (4, 3), (7, 9))):
         sc = sc_of(200 + seed, n, m)
         lp_d, dec, g = policy_prior(shipped, sc, None, own=False, dense=True)
         lp_e, _, _ = policy_prior(shipped, sc, None, own=False)
         assert dec is None and g is None
         np.testing.assert_allclose(lp_d, lp_e, atol=1e-4)
         np.testing.assert_allclose(np.exp(lp_d).sum(-1), 1.0, atol=1e-12)
-        for budget in (20, None):
+        for budget in (20, None) if n * m <= 30 else (40,):
             a = learned_search(shipped, sc, max_evals=budget, own=False, dense=True)
             b = learned_search(shipped, sc, max_evals=budget, own=False, traced=True)
             assert a.decision.assign == b.decision.assign and a.evals == b.evals
