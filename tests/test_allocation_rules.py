@@ -7,22 +7,26 @@ Each test states one rule with numbers and fails if that rule is changed in
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
+from collections import OrderedDict
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dualgraph.physics import allocation as al
-from dualgraph.physics.allocation import allocate
+from dualgraph.physics.allocation import allocate, allocate_arrays
 from dualgraph.physics.allocation import arrays as ala
+from dualgraph.physics.allocation import cvx as alc
 from dualgraph.physics.allocation import kkt as alk
-from dualgraph.physics.channel import LN2, pmin_derivative
+from dualgraph.physics.channel import LN2, pmin, pmin_derivative
 from dualgraph.physics.decision import Decision, mean_split_decision
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import generate_scenario
-from dualgraph.physics.scenario import TaskCol
+from dualgraph.physics.scenario import Scenario, TaskCol
 
 EPS = np.finfo(float).eps
 N0, R_MIN = 0.018, 0.1
@@ -481,3 +485,116 @@ def test_kkt_nested_search_ends_on_its_bracket(seed, e, monkeypatch):
     for s in range(sg.n):
         t = log_mu[sg.seg == s]
         assert np.ptp(t) <= 1e-12 * (1.0 + np.max(np.abs(t))), (s, t)
+
+
+# ---------------------------------------------------------------------------------------------- exact / sca
+GOLDEN = json.loads((Path(__file__).parent / "data" / "allocation_cases.json").read_text())["cases"]
+EXACT_RETRY = (
+    "exact: optimal only at tolerance 1e-10 without equilibration (tolerance 1e-10: Clarabel status "
+)
+
+
+@pytest.mark.parametrize("k", range(len(GOLDEN)))
+def test_exact_solves_the_golden_cases_at_the_first_tolerance(k, monkeypatch):
+    """The exact conic form (``y >= 0`` stated on the variable as well as implied by the exponential cone)
+    reaches Clarabel's first tolerance, 1e-10, on every golden case, at most after the retry without
+    equilibration (case 6), so no fallback and no looser tolerance: its bandwidths match the kkt optimum to
+    1e-6 (measured: <= 1.5e-7; at 1e-8 the flat optimum leaves ~1e-4)."""
+    monkeypatch.setattr(alc, "PROBLEMS", OrderedDict())  # built here, not taken from an earlier test
+    sc = Scenario.from_dict(GOLDEN[k]["scenario"])
+    dec = Decision.from_dict(GOLDEN[k]["decision"], sc)
+    ex, kkt = allocate(sc, dec, "exact"), allocate(sc, dec)
+    assert ex.method == "exact"
+    assert ex.messages == () or (len(ex.messages) == 1 and ex.messages[0].startswith(EXACT_RETRY)), (
+        ex.messages
+    )
+    assert ex.bandwidth == pytest.approx(kkt.bandwidth, rel=1e-6)
+
+
+G4, B2 = (
+    np.array([1.0, 1e4, 1.0, 1e2]),
+    np.array([2.0, 4.0]),
+)  # UAV 0: links 0, 1 (B = 2); UAV 1: 2, 3 (B = 4)
+
+
+def _vertex_sca(monkeypatch, rho: float, max_iter: int, tol: float, decay: float):
+    """:func:`sca_bandwidth` with each LP answered by the vertex ``beta = (1, 0)`` per transmitter (the whole
+    budget on the costlier link), given with a round-off of 1e-3 outside ``[0, 1]`` that must be clipped."""
+    monkeypatch.setattr(alc, "clarabel", lambda *a, **k: np.array([1.001, -0.001, 1.001, -0.001]))
+    sg = alk.Segments(np.array([0, 0, 1, 1]), B2, np.full(2, 1e6))
+    return alc.sca_bandwidth(G4, sg, N0, R_MIN, rho, max_iter, tol, decay)
+
+
+def test_sca_damping_steps_from_the_equal_split(monkeypatch):
+    """eq. eqDampingUpdate: ``b <- rho_q b* + (1 - rho_q) b^q``, ``rho_q = rho / (1 + decay q)`` for
+    ``q = 0, 1, ...``, from ``b = B_i / n_i``, with ``b* = clip(beta, 0, 1) B_i``. rho = 0.5, decay = 1:
+    rho_q = 1/2, 1/4, 1/6, so the cheap link's share is 1/2 -> 1/4 -> 3/16 -> 5/32 (b = 1.6875, 0.3125 of
+    B = 2; 3.375, 0.625 of B = 4), every step better (the optimum share is ~0.01 / ~0.09), so the last
+    iterate is returned, with no "kept" message. After max_iter = 3 the last change is
+    ``max |db| / B_i`` = 1/32 of either budget. The power returned is the tangent of ``pmin`` at ``b^2``
+    evaluated at ``b^3`` (eq. eqLinearizedPowerBound), below ``pmin(b^3)``."""
+    b, p_lin, it, messages = _vertex_sca(monkeypatch, 0.5, 3, 1e-6, 1.0)
+    np.testing.assert_allclose(b, [1.6875, 0.3125, 3.375, 0.625], rtol=1e-14)
+    assert it == 3 and len(messages) == 1
+    head, _, tail = messages[0].partition("(last relative change ")
+    assert head == "sca: not converged after 3 iterations " and float(tail[:-1]) == pytest.approx(
+        1 / 32, 1e-2
+    )
+    b2 = np.array([1.625, 0.375, 3.25, 0.75])
+    tangent = pmin(b2, G4, N0, R_MIN) + pmin_derivative(b2, G4, N0, R_MIN) * (b - b2)
+    np.testing.assert_allclose(p_lin, tangent, rtol=1e-12)
+    assert np.all(p_lin < pmin(b, G4, N0, R_MIN))
+
+
+def test_sca_keeps_the_best_iterate_per_transmitter(monkeypatch):
+    """With the constant rho = 0.5 the cheap link's share halves each step (1/2^(q+1) after q steps) and
+    overshoots the optimum; the iterate of least ``sum pmin`` is kept per transmitter: q = 5 for UAV 0
+    (sum pmin 1.27035e-3 W, vs 1.27048e-3 at q = 4 and 1.27206e-3 at q = 6) and q = 2 for UAV 1 (1.27348e-3
+    vs 1.27511e-3 and 1.27365e-3), and both are named. The change ``max |db| / B_i`` is 2^-(q+1) exactly, so
+    with tol = 2^-9 the loop stops at q = 9 (strict ``<``: not at q = 8, where the change equals tol).
+    An iterate that only ties the kept one does not replace it: with ``b* = b`` the first step repeats the
+    start exactly (change 0), and the start (iterate 0) stays the one kept."""
+    b, _, it, messages = _vertex_sca(monkeypatch, 0.5, 50, 2.0**-9, 0.0)
+    np.testing.assert_array_equal(b, [2.0 - 2.0**-5, 2.0**-5, 3.5, 0.5])
+    assert it == 9
+    assert messages == ["sca: kept the best iterate per transmitter (UAV 0: 5, UAV 1: 2; last 9)"]
+    monkeypatch.setattr(alc, "clarabel", lambda *a, **k: np.array([0.5, 0.5, 0.5, 0.5]))
+    sg = alk.Segments(np.array([0, 0, 1, 1]), B2, np.full(2, 1e6))
+    b, _, it, messages = alc.sca_bandwidth(G4, sg, N0, R_MIN, 0.5, 50, 1e-6, 0.0)
+    np.testing.assert_array_equal(b, [1.0, 1.0, 2.0, 2.0])
+    assert it == 1 and messages == ["sca: kept the best iterate per transmitter (UAV 0: 0, UAV 1: 0; last 1)"]
+
+
+def test_sca_power_row_is_scaled_by_the_larger_of_budget_and_power():
+    """eq. eqScaSubproblem's power budget row ``sum_j (p_j - pmin_j) <= P_i - sum pmin`` is divided by
+    ``norm = max(P_i, sum pmin)``. Gains 1 and 1e3 on one transmitter, B = 2: the equal split needs
+    ``sum pmin`` = 1.29321e-3 W, the optimum 1.27244e-3 W, and P = 1.28e-3 W lies between, so the first LP
+    must cut the tangent power by >= 1.3e-5 W (feasible); sca keeps its iterates within P and solves it
+    (a row scaled by ``norm`` instead of ``1 / norm`` would ask for a cut of ~8 W: infeasible, fallback)."""
+    a = allocate_arrays([1.0, 1e3], [0, 0], [2.0], [1.28e-3], N0, R_MIN, [0.0, 0.0], "sca", max_iter=3)
+    assert a.method == "sca" and a.iterations == 3 and a.feasible[0]
+    assert not any("solver failed" in m for m in a.messages)
+    assert 1.27244e-3 <= a.min_power[0] <= 1.28e-3
+
+
+def test_sca_infeasible_lp_is_reported_with_its_iteration():
+    """A power budget below every tangent (P = 1e-9 W): the first LP is infeasible, reported as
+    ``sca iteration 1: Clarabel status 'infeasible'`` inside the fallback message, then solved by kkt."""
+    z = allocate_arrays([2.0, 3.0], [0, 0], [10.0], [1e-9], N0, R_MIN, [1.0, 0.0], "sca")
+    assert z.method == "kkt"
+    assert z.messages[0] == (
+        "sca: solver failed (SolverFailure: sca iteration 1: Clarabel status 'infeasible'); fell back to kkt"
+    )
+
+
+def test_cvx_problems_are_cached_by_method_and_size(monkeypatch):
+    """One cvxpy problem per ``(method, n_tx, n_links)``: golden case 3 (5 transmitters, 18 links, all with
+    >= 2 out-links) caches ``("exact", 5, 18)`` and ``("sca", 5, 18)``, in that order, and reuses them."""
+    monkeypatch.setattr(alc, "PROBLEMS", OrderedDict())
+    sc = Scenario.from_dict(GOLDEN[3]["scenario"])
+    dec = Decision.from_dict(GOLDEN[3]["decision"], sc)
+    allocate(sc, dec, "exact")
+    allocate(sc, dec, "sca", max_iter=1)
+    keys = list(alc.PROBLEMS)
+    allocate(sc, dec, "sca", max_iter=1)
+    assert keys == list(alc.PROBLEMS) == [("exact", 5, 18), ("sca", 5, 18)]
