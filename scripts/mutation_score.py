@@ -56,7 +56,7 @@ def results(earlier: Sequence[Path] = ()) -> dict[str, dict[str, int | None]]:
             before = _read(old / rel)
             old_codes, old_hashes = before["exit_code_by_key"], before.get("hash_by_function_name", {})
             for name, code in codes.items():
-                func = name[len(module) + 1 :].rsplit("__mutmut_", 1)[0]
+                func = name.rsplit(".", 1)[1].rsplit("__mutmut_", 1)[0]
                 same = func in hashes and hashes[func] == old_hashes.get(func)
                 if code is None and same and old_codes.get(name) is not None:
                     codes[name] = old_codes[name]
