@@ -598,3 +598,71 @@ def test_cvx_problems_are_cached_by_method_and_size(monkeypatch):
     keys = list(alc.PROBLEMS)
     allocate(sc, dec, "sca", max_iter=1)
     assert keys == list(alc.PROBLEMS) == [("exact", 5, 18), ("sca", 5, 18)]
+
+
+# ---------------------------------------------------------------- the plain-float iteration is the joint one
+
+
+def _wide(seed: int) -> tuple[np.ndarray, float, float, float]:
+    """One transmitter, 2-6 links: gains, budget, ``N0`` and ``R_min`` over ``10^-30 .. 10^30``."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 7))
+    rng.uniform(size=n)  # the draw of :func:`_links`' gains: keeps the instances of the measurements
+    lo, hi = sorted(rng.uniform(-30, 30, 2))
+    g = 10 ** rng.uniform(lo, hi, n)
+    return g, 10 ** rng.uniform(-30, 30), 10 ** rng.uniform(-30, 30), 10 ** rng.uniform(-30, 30)
+
+
+def test_kkt_scalar_takes_the_joint_iterations_steps(monkeypatch):
+    """:func:`kkt_scalar` runs the joint iteration of :func:`kkt_joint` in plain floats: the same start (the
+    closed form ``u_j = a sum(root) / (B root_j)``, plus ``(n a / B - u_j) / 3`` when every ``u < 1``), the
+    same steps and stop, and the same cap of 40 steps. So on every instance it converges exactly when the
+    joint iteration does, after as many steps as that one evaluates ``stationarity``: each step calls
+    ``exp`` once per link, and the final ``b = a e^(-ln u)`` once more, ``n (steps + 1)`` calls in all.
+    100 ordinary transmitters (``_links``) and 260 over ``10^-30 .. 10^30`` (12 of them beyond the cap, 4 of
+    which a 41st step would finish). A changed start (a wrong ``k``, ``u_j``, or correction) still converges,
+    in other step counts, or not within the cap."""
+    calls = _counted_stationarity(monkeypatch)
+    exps = [0]
+
+    def exp(x):
+        exps[0] += 1
+        return math.exp(x)
+
+    monkeypatch.setattr(alk, "math", type("M", (), {"exp": exp, "log": math.log, "expm1": math.expm1}))
+    capped = 0
+    for k in range(360):
+        g, budget, n0, r_min = (*_links(k), N0, R_MIN) if k < 100 else _wide(k - 100)
+        c, n = n0 / g, len(g)
+        exps[0] = calls[0] = 0
+        b = alk.kkt_scalar(np.log(c).tolist(), np.sqrt(c).tolist(), budget, LN2 * r_min)
+        with np.errstate(all="ignore"):
+            joint = alk.kkt_joint(
+                g, alk.Segments(np.zeros(n, dtype=int), np.array([budget]), np.ones(1)), n0, r_min
+            )
+        assert (b is None) == (joint is None), k
+        if b is None:
+            capped += 1
+            assert calls[0] == 40 and exps[0] == 40 * n, k
+        else:
+            assert exps[0] == n * (calls[0] + 1), (k, exps[0], calls[0])
+    assert capped == 12
+
+
+def test_kkt_scalar_series_matches_the_vectorised_one_near_its_switch():
+    """Below ``u = 0.01`` :func:`kkt_scalar` evaluates ``q(u) / u^2`` by the Taylor series of
+    :func:`stationarity` (Horner form of ``1/2 - u/6 + u^2/24 - ... + u^6/40320``). With the largest ``u``
+    of the start in [0.005, 0.0099) on 200 transmitters (B = 10 MHz, 2-6 links) its optimum equals the
+    joint iteration's to 5e-15 relative (measured: 2.1e-15). A wrong sign of the ``u^5`` term moves
+    ``q / u^2`` by ``u^5 / 360`` (~3e-13 at u = 0.0099; measured on b: 3.7e-14), ``c6 / u`` for ``c6 u``
+    by ``~u^4 / 5040``."""
+    worst = 0.0
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(2, 7))
+        root = np.sqrt(N0 / np.exp(rng.uniform(np.log(1e-3), np.log(1e4), n)))
+        r_min = 0.0099 * rng.uniform(0.5, 1.0) / (LN2 * root.sum() / 10.0 / root.min())
+        b = alk.kkt_scalar((2.0 * np.log(root)).tolist(), root.tolist(), 10.0, LN2 * r_min)
+        joint = alk.kkt_joint(N0 / root**2, _one_tx([1.0] * n, 10.0), N0, r_min)
+        worst = max(worst, float(np.max(np.abs(np.array(b) / joint - 1.0))))
+    assert worst <= 5e-15, worst

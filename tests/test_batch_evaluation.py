@@ -531,3 +531,133 @@ def test_finishes_of_a_run_without_epochs_are_no_later_epochs():
     assert tl.finish.count(first) == 1 and tl.unstarted  # the pause saw the first completion
     assert tl.run(stop_at_epoch=True) is False
     assert tl.now > first and tl.now in ref.finish
+
+
+def _counted_rule_rates(n, pending, **kw):
+    """RuleRates on stub row functions whose rows ``[N]`` name their key (i + 100 |tasks|, sum of the tasks
+    + 10^5 sum of their squares, then zeros) and that record every key they are asked for: ``calls["one"]``
+    the per-key calls, ``calls["batch"]`` one list of (i, mask) per batch call."""
+    pending = tuple(pending)
+    calls = {"one": [], "batch": []}
+
+    def row(i, tasks):
+        head = [i + 100 * len(tasks), sum(tasks) + 1e5 * sum(t * t for t in tasks)]
+        return np.array(head + [0.0] * (n - 2), dtype=float)
+
+    def one(i, tasks):
+        calls["one"].append((i, tasks))
+        return row(i, tasks)
+
+    def batch(tx, masks):
+        keys = [(int(i), int(mk)) for i, mk in zip(tx, masks, strict=True)]
+        calls["batch"].append(keys)
+        return np.stack([row(i, tuple(t for a, t in enumerate(pending) if mk >> a & 1)) for i, mk in keys])
+
+    rr = RuleRates(one, n, pending, batch, **kw)  # prefill only where given: the default otherwise
+    return rr, row, calls
+
+
+@pytest.mark.parametrize("case", ["dense", "sparse", "62 bits"])
+def test_rule_rate_rows_are_each_keys_own_and_computed_once(case, monkeypatch):
+    """RuleRates.many: the row of transmitter i in assignment c is the row of the key (i, the pending tasks
+    assigned to i, in increasing order), as the row function gives it directly and as index/indices give it
+    one assignment at a time; each key is computed once, in one batch call per lookup of new keys (in
+    increasing mask N + i), never by the per-key function. Dense table (N 2^P = 3 * 8 = 24), sparse dict
+    (dense table off), and the widest batched key: N = 2 (bit_length 2) and P = 60, 60 + 2 = 62 bits."""
+    import dualgraph.physics.timeline.batch as batch
+
+    if case == "62 bits":
+        n, m, pending = 2, 60, range(60)
+    else:
+        n, m, pending = 3, 6, (1, 3, 4)  # pending tasks 1, 3, 4 of 6: mask bits 0, 1, 2
+    if case == "sparse":
+        monkeypatch.setattr(batch, "_DENSE_MAX", 0)
+    rr, row, calls = _counted_rule_rates(n, pending)
+    assert (rr._dense is not None) == (case == "dense")
+    assigns = np.random.default_rng(31).integers(0, n, (12, m))
+    assigns[1] = assigns[0]  # a repeated assignment
+    assigns[2, list(pending)] = 0  # UAV 0 senses every pending task, the others none
+    want_keys = set()
+    for part in (assigns[:5], assigns, assigns[3:]):  # some keys known, some new, then none new
+        ids = rr.many(part)
+        assert ids.shape == (len(part), n) and ids.dtype == np.int64
+        mat = rr.matrix
+        for c, a in enumerate(part.tolist()):
+            tasks = [tuple(t for t in pending if a[t] == i) for i in range(n)]
+            want_keys |= {(i, sum(1 << b for b, t in enumerate(pending) if a[t] == i)) for i in range(n)}
+            assert [mat[r].tolist() for r in ids[c]] == [row(i, t).tolist() for i, t in enumerate(tasks)]
+    assert calls["one"] == []  # the batch function only
+    seen = [k for call in calls["batch"] for k in call]
+    assert len(seen) == len(set(seen)) and set(seen) == want_keys  # each key once, only keys asked for
+    assert len(calls["batch"]) == 2  # the third lookup needs no new key
+    for call in calls["batch"]:
+        assert [mk * n + i for i, mk in call] == sorted(mk * n + i for i, mk in call)
+    assert rr.many(assigns[:0]).shape == (0, n) and len(calls["batch"]) == 2
+    for a in assigns[:4].tolist():  # by (i, tasks), one assignment at a time: the same rows
+        by_tasks = rr.indices(a)
+        assert [rr.matrix[r].tolist() for r in by_tasks] == [
+            rr.matrix[r].tolist() for r in rr.many(np.asarray([a]))[0]
+        ]
+        assert by_tasks[0] == rr.index(0, tuple(t for t in pending if a[t] == 0))
+
+
+@pytest.mark.parametrize(
+    "size_limit, prefill, dense", [(24, True, True), (23, True, False), (24, False, True)]
+)
+def test_rule_rate_prefill_only_when_asked_and_the_dense_table_limit(size_limit, prefill, dense, monkeypatch):
+    """RuleRates: the dense (i, mask) table only while N 2^P <= _DENSE_MAX (here N = 3, P = 3: 24, with the
+    limit set to 24 and to 23); prefill (off by default) makes the first lookup of a dense table of at most
+    _PREFILL keys compute all 24 keys in one call; otherwise only the 3 keys of the assignment looked up."""
+    import dualgraph.physics.timeline.batch as batch
+
+    monkeypatch.setattr(batch, "_DENSE_MAX", size_limit)
+    if prefill:
+        rr, _, calls = _counted_rule_rates(3, (0, 1, 2), prefill=True)
+    else:
+        rr, _, calls = _counted_rule_rates(3, (0, 1, 2))  # the default: no prefill
+    assert (rr._dense is not None) == dense
+    rr.many(np.asarray([[0, 0, 2]]))  # UAV 0: tasks 0, 1 (mask 3); UAV 1: none; UAV 2: task 2 (mask 4)
+    want = [(i, mk) for mk in range(8) for i in range(3)] if prefill and dense else [(1, 0), (0, 3), (2, 4)]
+    assert calls["batch"] == [want]
+    rr.many(np.asarray([[1, 2, 0], [0, 0, 2]]))
+    assert len(calls["batch"]) == (1 if prefill and dense else 2)
+    monkeypatch.setattr(batch, "_DENSE_MAX", 1 << 20)
+    monkeypatch.setattr(batch, "_PREFILL", 23)  # a dense table above the prefill limit: key by key
+    rr, _, calls = _counted_rule_rates(3, (0, 1, 2), prefill=True)
+    rr.many(np.asarray([[0, 0, 2]]))
+    assert calls["batch"] == [[(1, 0), (0, 3), (2, 4)]]
+
+
+def test_rule_rates_of_a_table_prefill_only_when_asked():
+    """RuleRates.of_table: no prefill by default (the first lookup computes the assignment's 3 keys, not all
+    N 2^P = 3 * 16 = 48), every key with prefill=True; each row is TransmitterRates.transmitter's on the
+    key's split rows."""
+    sc = generate_scenario(np.random.default_rng(32), 3, 4, 0.5)
+    topo, rows = STRONG_RULE.table(sc)
+    table = RuleTable(topo, rows)
+    for prefill, n_keys in ((None, 3), (True, 48)):
+        tr = TransmitterRates(sc, topo)
+        asked = []
+        many_masks = tr.many_masks
+        tr.many_masks = lambda tx, masks, *a, got=asked, f=many_masks: got.append(len(tx)) or f(tx, masks, *a)
+        args = {} if prefill is None else {"prefill": prefill}
+        rr = RuleRates.of_table(tr, table, range(4), **args)
+        assign = [0, 2, 0, 2]
+        ids = rr.many(np.asarray([assign]))[0]
+        assert asked == [n_keys]
+        for i in range(3):
+            direct = tr.transmitter(i, [(m, rows[m][i]) for m in range(4) if assign[m] == i])
+            assert np.array_equal(rr.matrix[ids[i]], direct)
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_rule_rates_refuse_a_batch_of_the_wrong_length(dense, monkeypatch):
+    """RuleRates: a batch function that returns fewer rows than keys asked for is an error (ValueError),
+    never rows silently shared or missing, on the dense and the sparse lookup."""
+    import dualgraph.physics.timeline.batch as batch
+
+    if not dense:
+        monkeypatch.setattr(batch, "_DENSE_MAX", 0)
+    rr = RuleRates(lambda i, tasks: np.zeros(3), 3, range(3), lambda tx, masks: np.ones((1, 3)))
+    with pytest.raises(ValueError):
+        rr.many(np.asarray([[0, 0, 2]]))
