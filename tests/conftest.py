@@ -39,6 +39,17 @@ def load_cases(name: str) -> list[dict]:
     return json.loads((DATA / name).read_text())["cases"]
 
 
+@pytest.fixture(scope="module")
+def shipped():
+    """The shipped checkpoint's policy (``checkpoints/default.pt``), loaded once per test module."""
+    import torch
+
+    from dualgraph.nn.policy import DualGraphPolicy
+
+    torch.manual_seed(0)
+    return DualGraphPolicy.from_checkpoint("checkpoints/default.pt")
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)

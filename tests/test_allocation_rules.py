@@ -227,17 +227,7 @@ def test_kkt_iterations_converge_in_few_steps(monkeypatch):
     ``R_min << b`` (``u`` < 0.01 on every link) the joint one needs at most 3 (its docstring: 2-3). A start or
     step that is off still converges, but slowly: this is what tells it apart. Both give the same optimum
     (1e-12)."""
-    calls, depth, orig = [0], [0], alk.stationarity
-
-    def counted(ell):
-        calls[0] += depth[0] == 0  # top-level calls: stationarity recurses on its small entries
-        depth[0] += 1
-        try:
-            return orig(ell)
-        finally:
-            depth[0] -= 1
-
-    monkeypatch.setattr(alk, "stationarity", counted)
+    calls = _counted_stationarity(monkeypatch)
     joint = alk.kkt_joint
     worst = {"joint": 0, "nested": 0}
     total = 0

@@ -19,12 +19,6 @@ from dualgraph.physics.decision import pending_loads
 from dualgraph.physics.timeline import Timeline
 
 
-@pytest.fixture(scope="module")
-def shipped():
-    torch.manual_seed(0)
-    return DualGraphPolicy.from_checkpoint("checkpoints/default.pt")
-
-
 def sc_of(seed: int, n: int, m: int, c: float = 0.3):
     return generate_scenario(np.random.default_rng([23, seed]), n_uavs=n, n_tasks=m, complexity=c)
 
@@ -105,3 +99,13 @@ def test_dense_rejects_a_batched_observation(shipped):
     batched = {k: np.asarray(v)[None] for k, v in obs.items()}
     with pytest.raises(ValueError, match="obs: one observation"):
         DenseAssign(shipped)(batched)
+
+
+def test_dense_refuses_a_layernorm_eps_it_does_not_compute():
+    """The kernel's LayerNorm uses torch's default eps 1e-5; a policy with another eps is refused by name
+    instead of giving slightly different logits."""
+    torch.manual_seed(4)
+    policy = DualGraphPolicy(rounds=1, layers=1, hidden=16, heads=2).eval()
+    policy.encoder.uav_rounds[0].norm.eps = 1e-6
+    with pytest.raises(ValueError, match=r"policy.encoder.uav_rounds.0.norm: LayerNorm eps 1e-06"):
+        DenseAssign(policy)

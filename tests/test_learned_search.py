@@ -18,18 +18,11 @@ from dualgraph.baselines.oracle import (
     local_assignment_values,
 )
 from dualgraph.nn.method import PolicyMethod
-from dualgraph.nn.policy import DualGraphPolicy
 from dualgraph.nn.search import k_best_assignments, learned_search, policy_prior, traced_assign_logits
 from dualgraph.physics.timeline import Timeline
 from dualgraph.physics.timeline.batch import BatchEvaluator
 
 W = (1.0, 0.05)
-
-
-@pytest.fixture(scope="module")
-def shipped():
-    torch.manual_seed(0)
-    return DualGraphPolicy.from_checkpoint("checkpoints/default.pt")
 
 
 def sc_of(seed: int, n: int, m: int, c: float = 0.3):

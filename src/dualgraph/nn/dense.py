@@ -6,13 +6,14 @@ features of :func:`dualgraph.nn.policy.obs_to_batch`, the node encoders, R round
 (eq. eqUavAttentionScore .. eqUavEmbeddingUpdate) and task DAG messages (eq. eqTaskDirectedMessage,
 eqTaskEmbeddingUpdate), L all-node layers (eq. eqAllNodeAttention, eqAllNodeFfn), the pooled graph
 embedding and the assignment head (eq. eqAssignmentProb). Each block is a small numba function over dense
-arrays (no torch call, no tensor conversion): at N = 5, M = 6 about a tenth of a millisecond, against
-about 3 ms for the observation's tensors plus a traced torch forward.
+arrays (no torch call, no tensor conversion): at N = 5, M = 6 about 0.7 ms, against about 2.6 ms for the
+observation's tensors plus a traced torch forward (``docs/benchmarks.md``).
 
 The torch modules stay the reference (training, batches, gradients, the other heads); this path is for the
-searches that need only the assignment prior (:func:`dualgraph.nn.search.policy_prior` with
-``prior="dense"``). The two agree to float32 rounding (tested against the eager policy on random states,
-every encoder kind). Like the traced path, it holds the weights the policy had when it was built.
+searches that need only the assignment prior (:func:`dualgraph.nn.search.policy_prior` and
+:func:`~dualgraph.nn.search.learned_search` with ``dense=True``). The two agree to float32 rounding
+(tested against the eager policy on random states, every encoder kind; a LayerNorm eps other than torch's
+default is refused). Like the traced path, it holds the weights the policy had when it was built.
 """
 
 from __future__ import annotations
@@ -36,12 +37,12 @@ from dualgraph.env.observation import (
     TaskFeature,
     UavFeature,
 )
+from dualgraph.nn.layers import NEG  # the masked logit
 
 if TYPE_CHECKING:
     from dualgraph.nn.policy import DualGraphPolicy
 
-NEG = -1e9  # the masked logit of dualgraph.nn.layers
-LN_EPS = 1e-5  # torch.nn.LayerNorm's default eps
+LN_EPS = 1e-5  # the eps of every LayerNorm of the policy (torch's default; checked when a kernel is built)
 
 
 @njit(cache=True)
@@ -287,6 +288,11 @@ class DenseAssign:
     """
 
     def __init__(self, policy: DualGraphPolicy):
+        from torch import nn
+
+        for name, mod in policy.named_modules():
+            if isinstance(mod, nn.LayerNorm) and mod.eps != LN_EPS:
+                raise ValueError(f"policy.{name}: LayerNorm eps {mod.eps}, the dense kernel uses {LN_EPS}")
         enc, head = policy.encoder, policy.assign_head
         self.kind = enc.kind
         self.heads = policy.config.heads
