@@ -286,11 +286,11 @@ def test_scoring_ahead_changes_no_evaluation_and_saves_batches(seed, monkeypatch
         return scores(self, assigns, rate_idx)
 
     monkeypatch.setattr(oracle._Scorer, "scores", counted)
-    ahead = local_assignment_values(sc, starts=starts, refine=2)
+    ahead = local_assignment_values(sc, starts=starts, refine=2, compiled=False)  # the Python search
     with_ahead = calls["n"]
     calls["n"] = 0
     monkeypatch.setattr(oracle._LocalSearch, "ahead", lambda self, fronts, sweeps: None)
-    plain = local_assignment_values(sc, starts=starts, refine=2)
+    plain = local_assignment_values(sc, starts=starts, refine=2, compiled=False)
     assert ahead[0] == plain[0] and ahead[2] == plain[2]
     assert np.array_equal(ahead[1], plain[1], equal_nan=True)
     assert with_ahead < calls["n"]

@@ -257,7 +257,11 @@ class _BatchPartial(ReferencePartial):
         self, scenario: Scenario, timeline: Timeline | None, topo: Pairs, rates: str, allocator: str
     ):
         super().__init__(scenario, timeline, topo, rates, allocator)
-        self.tr = TransmitterRates(scenario, topo) if self.est is None and allocator == "kkt" else None
+        self.tr = (  # the load-independent part of the allocation once per scenario and topology
+            scenario.memo(("transmitter_rates", topo), lambda sc: TransmitterRates(sc, topo))
+            if self.est is None and allocator == "kkt"
+            else None
+        )
         self._tx_rows: dict[int, np.ndarray] = {}  # committed rate row per transmitter
 
     def _tx_rows_of(self, i: int) -> list[tuple[int, Row]]:

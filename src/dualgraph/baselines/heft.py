@@ -7,6 +7,8 @@ from collections.abc import Sequence
 from dualgraph.baselines.base import Progress, make_partial
 from dualgraph.baselines.method import Method
 from dualgraph.baselines.rules import (
+    Pairs,
+    Row,
     estimate_rates,
     make_topology,
     neighbours,
@@ -52,21 +54,30 @@ class HEFT(Method):
             rank[m] = float(w_bar[m]) + max((rank[s] for s in scenario.succs[m] if s in keep), default=0.0)
         return rank
 
+    def options(self, scenario: Scenario) -> tuple[Pairs, list[list[tuple[int, Row]]]]:
+        """The topology and, per task, the candidates ``(UAV, split row)`` in (UAV, split rule) order: ties
+        in (F_m, makespan) go to the lower (i, k). They depend on the scenario only (the split rows on the
+        topology and the rate estimate), so they are kept per scenario (:meth:`Scenario.memo`)."""
+
+        def build(sc: Scenario) -> tuple[Pairs, list[list[tuple[int, Row]]]]:
+            topo = make_topology(sc, self.topology)
+            nb = neighbours(sc.n_uavs, topo)
+            est = estimate_rates(sc, topo)
+            rows = [
+                [(i, split_row(sc, rule, m, i, nb, est)) for i in range(sc.n_uavs) for rule in self.splits]
+                for m in range(sc.n_tasks)
+            ]
+            return topo, rows
+
+        return scenario.memo(("heft_options", self.topology, self.splits), build)
+
     def decide(self, scenario: Scenario, timeline: Timeline | None = None) -> Decision:
-        topo = make_topology(scenario, self.topology)
-        nb = neighbours(scenario.n_uavs, topo)
-        est = estimate_rates(scenario, topo)
+        topo, options = self.options(scenario)
         part = make_partial(self.evaluator, scenario, timeline, topo, self.rates, self.allocator)
         rank = self.upward_rank(scenario, part.pending)
         order = pending_order(scenario, part.pending, priority=[-r for r in rank])
         progress = Progress(self.name, len(order))
         for done, m in enumerate(order):
-            # candidates in (UAV, split rule) order: ties in (F_m, makespan) go to the lower (i, k)
-            options = [
-                (i, split_row(scenario, rule, m, i, nb, est))
-                for i in range(scenario.n_uavs)
-                for rule in self.splits
-            ]
-            part.commit(m, *options[part.best(m, options)])
+            part.commit(m, *options[m][part.best(m, options[m])])
             progress.step(done + 1)
         return Decision(assign=tuple(part.assign), topology=topo, split=tuple(part.split))

@@ -367,6 +367,7 @@ def local_assignment_values(
     evaluator: str = "batch",
     max_evals: int | None = None,
     max_ms: float | None = None,
+    compiled: bool = True,
 ) -> tuple[list[int], np.ndarray, int]:
     """A cheap stand-in for :func:`assignment_values`: best-improvement local search over single-task moves
     (change one pending task's UAV) from each start, under ``rule``.
@@ -389,6 +390,11 @@ def local_assignment_values(
     the budget runs out mid-sweep, the best move among those scored is taken if it improves and the search
     stops (no final sweep, no scoring ahead; ``Q`` rows may keep NaN entries). Without a budget (default)
     the search is the unbudgeted one above, number for number.
+
+    ``compiled`` (default): without a budget, with the batch evaluator and ``allocate``'s rates, and a
+    pending set whose every transmitter rate row fits a table of :data:`KERNEL_ROWS` rows, the same search
+    runs as one compiled loop (:func:`dualgraph.baselines.local_kernel.local_search_kernel`; the same
+    assignment, ``Q`` and count, tested); ``False``: always the Python search (the reference).
     """
     if max_sweeps < 1:
         raise ValueError(f"max_sweeps: must be >= 1, got {max_sweeps}")
@@ -399,6 +405,10 @@ def local_assignment_values(
     search = _LocalSearch(job, _Scorer(job, evaluator, prefill=refine > 0), budget)  # refinements: most masks
     firsts = _local_starts(job, scenario, timeline, rule, starts, heft_start)
     distinct = list(dict.fromkeys(firsts))
+    if compiled and budget.unlimited:
+        out = _kernel_search(job, search.scorer, distinct, max_sweeps, refine)
+        if out is not None:
+            return out
     if budget.unlimited and len(distinct) > 1 and len(job.pending) <= MASK_TASKS:  # descents in lockstep
         search.ahead([(cur, job.pending) for cur in distinct], max_sweeps)
     for cur in distinct:  # each distinct start once, in order
@@ -417,6 +427,36 @@ def local_assignment_values(
         return list(firsts[0]), q, 0
     arg = list(seen)[best_index(seen.values())]  # dicts keep insertion order: the first evaluated wins ties
     return list(arg), q, len(seen)
+
+
+KERNEL_ROWS = 512  # local search: the compiled loop up to this many transmitter rate rows (N 2^P)
+
+
+def _kernel_search(
+    job: _OracleJob, scorer: _Scorer, starts: list[tuple[int, ...]], max_sweeps: int, refine: int
+) -> tuple[list[int], np.ndarray, int] | None:
+    """:func:`local_assignment_values`'s unbudgeted search by the compiled loop, or ``None`` where it does
+    not apply (the Python evaluator, estimated rates or another allocator, more than :data:`KERNEL_ROWS`
+    rate rows): every rate row computed first, then one kernel call."""
+    from dualgraph.baselines.local_kernel import evaluation_bound, local_search_kernel
+
+    n, p = job.scenario.n_uavs, len(job.pending)
+    if scorer.evaluator != "batch" or scorer.est is not None or job.allocator != "kkt":
+        return None
+    if (n << p) > KERNEL_ROWS:
+        return None
+    table = scorer.rr.dense_table()
+    if table is None:
+        return None
+    dense, matrix = table
+    ev = scorer.batch
+    consts = (*ev.consts.args(), ev.flight_model == "trapezoid")
+    cap = evaluation_bound(len(starts), p, n, max_sweeps, refine)
+    pend = np.asarray(job.pending, dtype=np.int64)
+    kjob = (consts, ev.state, scorer.table.arrays, dense, np.ascontiguousarray(matrix), pend, n, *scorer.w)
+    start = np.asarray(starts, dtype=np.int64).reshape(len(starts), job.scenario.n_tasks)
+    best, q, count = local_search_kernel(kjob, start, max_sweeps, refine, cap)
+    return best.tolist(), q, int(count)
 
 
 class _LocalSearch:

@@ -187,6 +187,10 @@ class TransmitterRates:
             np.asarray([z for _, z in self.span], np.int64),
         )
         self._deg = max((len(o) for o in self.out), default=0)
+        # the rate row's columns per transmitter, padded with column n (dropped): one scatter per batch
+        self._cols = np.full((n, max(self._deg, 1)), n, dtype=np.int64)
+        for i, o in enumerate(self.out):
+            self._cols[i, : len(o)] = o
         self._res = np.zeros(n), np.zeros(n)
         if self.path == "scalar":
             bl, pl, gl = np.zeros(n_links), np.zeros(n_links), np.zeros(n_links)
@@ -336,10 +340,9 @@ class TransmitterRates:
         if not scalar:  # rate(): b log2(1 + p g / (N0 b)), 0 where b = 0, with numpy's log2
             with np.errstate(divide="ignore", invalid="ignore"):
                 out_r = np.where(out_b > 0, out_b * np.log2(out_r), 0.0)
-        for q, i in enumerate(tx.tolist()):
-            nb = self.out[i]
-            if nb:
-                out[q, nb] = out_r[q, : len(nb)]
+        wide = np.zeros((k, n + 1))
+        wide[np.arange(k)[:, None], self._cols[tx]] = out_r
+        out[:] = wide[:, :n]
         return out
 
     def rates(self, decision: Decision, active: Sequence[int] | None = None) -> dict[tuple[int, int], float]:

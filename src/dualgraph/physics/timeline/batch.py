@@ -243,15 +243,36 @@ class RuleRates:
             ids = dense[cols, masks]
         return ids
 
-    def _compute(self, tx: np.ndarray, masks: np.ndarray) -> list[int]:
-        """Compute the rows of the keys ``(tx[q], masks[q])`` in one :attr:`batch` call and store them;
-        their row ids, in order."""
+    def dense_table(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Every row of the dense table computed (those not computed yet in one :attr:`batch` call, in
+        increasing ``mask N + i``, as the prefill), for a search that looks rows up itself: ``(ids,
+        matrix)``, ``ids[i, mask]`` the row of :attr:`matrix` for transmitter i sensing the pending tasks of
+        ``mask``; ``None`` without a dense table (no ``batch``, or more than ``2^20`` keys)."""
+        dense, n = self._dense, self.n_uavs
+        if dense is None:
+            return None
+        keys = np.flatnonzero(dense.T.reshape(-1) < 0)  # key mask N + i: row-major over (mask, i)
+        if len(keys):
+            tx, mk = keys % n, keys // n
+            dense[tx, mk] = self._compute(tx, mk)
+        return dense, self.matrix
+
+    def _compute(self, tx: np.ndarray, masks: np.ndarray) -> np.ndarray:
+        """Compute the rows of the keys ``(tx[q], masks[q])`` in one :attr:`batch` call and store them in
+        one block; their row ids, in order."""
         assert self.batch is not None
-        out = []
-        for i, mk, vec in zip(tx.tolist(), masks.tolist(), self.batch(tx, masks), strict=True):
-            r = self._masks[(i, mk)] = self._store(("mask", i, mk), vec)  # type: ignore[arg-type]
-            out.append(r)
-        return out
+        vecs = np.asarray(self.batch(tx, masks), dtype=float).reshape(-1, self.n_uavs)
+        k, first = len(tx), self._n
+        if len(vecs) != k:
+            raise ValueError(f"batch: one rate row per key expected, got {len(vecs)} for {k} keys")
+        while first + k > len(self._buf):
+            self._buf = np.concatenate([self._buf, np.zeros_like(self._buf)])
+        self._buf[first : first + k] = vecs
+        self._n = first + k
+        ids = np.arange(first, first + k, dtype=np.int64)
+        if self._dense is None:  # the sparse path's keys; the dense table holds its own
+            self._masks.update(zip(zip(tx.tolist(), masks.tolist(), strict=True), ids.tolist(), strict=True))
+        return ids
 
     def _tasks(self, mask: int) -> tuple[int, ...]:
         return tuple(m for a, m in enumerate(self.pending) if mask >> a & 1)
