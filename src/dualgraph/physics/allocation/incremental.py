@@ -300,19 +300,23 @@ class TransmitterRates:
         loads = None
         if self.path == "arrays":  # link_loads' product per key, on the table's rows for transmitter i
             ptr, row_j, row_x = table
-            zs: dict[int, np.ndarray] = {}
-            loads = []
-            for i, mk in zip(tx.tolist(), np.asarray(masks).tolist(), strict=True):
-                z = zs.get(i)
-                if z is None:  # the split matrix of every task sensed by i (np.add.at: 0 + x), times L_m
-                    x = np.zeros((m, n))
-                    r = np.arange(m) * n + i
-                    idx = np.concatenate([np.arange(ptr[a], ptr[a + 1]) for a in r])
-                    np.add.at(x, (np.repeat(np.arange(m), ptr[r + 1] - ptr[r]), row_j[idx]), row_x[idx])
-                    z = zs[i] = x * self.data[:, None]
-                y = np.zeros((m, n))
-                y[[t for a, t in enumerate(pending) if mk >> a & 1], i] = 1.0
-                loads.append((y.T @ z)[i, self.out[i]].tolist())
+            sel = (np.asarray(masks, np.int64)[:, None] >> np.arange(len(pend), dtype=np.int64)[None, :]) & 1
+            key, bit = np.nonzero(sel)  # each key's sensing matrix y (1 at (task, i)), all keys at once
+            ys = np.zeros((len(tx), m, n))
+            ys[key, pend[bit], tx[key]] = 1.0
+            loads = [None] * len(tx)
+            for i in np.unique(tx).tolist():
+                # the split matrix of every task sensed by i (np.add.at: 0 + x), times L_m
+                x = np.zeros((m, n))
+                r = np.arange(m) * n + i
+                lens = ptr[r + 1] - ptr[r]  # the entries of rows r, in order
+                idx = np.arange(lens.sum()) + np.repeat(ptr[r] - (np.cumsum(lens) - lens), lens)
+                np.add.at(x, (np.repeat(np.arange(m), lens), row_j[idx]), row_x[idx])
+                z = x * self.data[:, None]
+                qs = np.flatnonzero(tx == i)
+                d = np.matmul(ys[qs].transpose(0, 2, 1), z)  # y.T @ z per key, one BLAS product each
+                for q, row in zip(qs.tolist(), d[:, i, self.out[i]].tolist(), strict=True):
+                    loads[q] = row
         return self._finalize(tx, entries, loads)
 
     def _finalize(self, tx: np.ndarray, entries: tuple, loads: list | None) -> np.ndarray:
