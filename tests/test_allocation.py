@@ -466,3 +466,14 @@ def test_exact_retries_without_equilibration():
     assert ex.method == "exact"
     assert ex.min_power == pytest.approx(kkt.min_power, rel=1e-6)
     _check_budgets_and_rates(sc, ex)
+
+
+def test_stray_data_message_threshold():
+    """Data split over pairs that are not retained links is reported when it exceeds 1e-9 Mbit, relative to
+    the total above 1 Mbit: ``stray > 1e-9 max(1, total)``. Worked: 1e-9 of 1e-9 Mbit (threshold 1e-9 x 1)
+    is not reported (not strictly above); 5 of 10 Mbit is, with its amount; about 1e-9 of 1000 Mbit is under
+    that total's threshold 1e-6."""
+    assert al._stray(1e-9, 0.0) == ()
+    assert al._stray(10.0, 5.0) == ("decision: 5 Mbit split over links that are not retained (ignored)",)
+    assert al._stray(1000.0, 1000.0 - 1e-9) == ()
+    assert al._stray(1000.0, 1000.0 - 1e-5) != ()

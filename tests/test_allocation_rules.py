@@ -656,3 +656,142 @@ def test_kkt_scalar_series_matches_the_vectorised_one_near_its_switch():
         joint = alk.kkt_joint(N0 / root**2, _one_tx([1.0] * n, 10.0), N0, r_min)
         worst = max(worst, float(np.max(np.abs(np.array(b) / joint - 1.0))))
     assert worst <= 5e-15, worst
+
+
+# ---------------------------------------------------------------- the plain-float path's per-transmitter part
+
+
+def test_one_link_transmitter_takes_its_whole_budget_and_meets_p_max_with_equality():
+    """A transmitter with one out-link takes ``b = B_i`` exactly (no iteration: the kkt optimum of one link,
+    which an iteration would give as ``b (B / b)``, 1 ulp off for B = 0.7 or 3.7 MHz), also when it is not
+    the first transmitter of the link list. Its minimum power ``pmin(B) = (N0 / g) B (2^(R_min / B) - 1)``
+    (g = 1: 1.25942e-3 W for B = 3.7) is feasible when it equals ``p_max`` exactly (``sum p <= P_i``): no
+    infeasibility message, the power is ``pmin(B)`` itself."""
+    for budget in (0.7, 3.7):
+        pw = N0 * budget * math.expm1(LN2 * R_MIN / budget)
+        a = allocate_arrays([1.0, 2.0, 1.0], [0, 0, 1], [5.0, budget], [10.0, pw], N0, R_MIN, [1.0, 1.0, 1.0])
+        assert a.base_bandwidth[2] == budget and a.base_power[2] == pw
+        assert a.feasible.tolist() == [True, True] and a.min_power[1] == pw and a.messages == ()
+
+
+def test_plain_float_path_hands_an_underflowing_power_to_log_space():
+    """:func:`scalar_base` gives up (``None``: the vectorised path in log space takes over) when the
+    minimum power ``sum c b (e^(a/b) - 1)`` is not a positive float: with ``c = N0 / g = 1e-320`` and
+    ``a = ln2 1e-10`` one link on B = 1 needs ``1e-320 x 6.9e-11`` W, which rounds to 0 (in log space
+    ``ln pmin`` ~ -760 stays finite, so ``p_max = 0`` is still found infeasible)."""
+    c, a = 1e-320, LN2 * 1e-10
+    assert c * math.expm1(a) == 0.0
+    for pw in (0.0, 1.0):
+        assert alk.scalar_base([c], [math.log(c)], [math.sqrt(c)], (0, 0, 1, 1.0, pw), a) is None
+    assert alk.scalar_base([1e-3], [math.log(1e-3)], [math.sqrt(1e-3)], (0, 0, 1, 1.0, 1.0), a) is not None
+
+
+# ---------------------------------------------------------------- the cvxpy helpers
+
+
+class _FakeProblem:
+    """A stand-in cvxpy problem: ``solve`` records its keywords, warns once per category, sets ``status``."""
+
+    def __init__(self, status: str):
+        self.calls: list[dict] = []
+        self.status, self._status = None, status
+
+    def solve(self, **settings):
+        self.calls.append(settings)
+        warnings.warn("a solver's UserWarning", UserWarning, stacklevel=1)
+        warnings.warn("a RuntimeWarning", RuntimeWarning, stacklevel=1)
+        self.status = self._status
+
+
+def test_clarabel_solves_afresh_and_checks_status_and_finiteness():
+    """:func:`clarabel` calls ``solve(solver=CLARABEL, warm_start=False, **settings)`` (a fresh solver each
+    time), silences only UserWarnings (a RuntimeWarning still reaches the caller), and returns the value
+    only if the status is "optimal" and every entry is finite; else a SolverFailure named ``what``."""
+    import cvxpy as cp
+
+    prob = _FakeProblem(cp.OPTIMAL)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        out = alc.clarabel(prob, type("V", (), {"value": [1.0, 2.0]})(), "w", max_iter=7)
+    assert out.tolist() == [1.0, 2.0]
+    assert prob.calls == [{"solver": cp.CLARABEL, "warm_start": False, "max_iter": 7}]
+    assert [w.category for w in seen] == [RuntimeWarning]
+    cases = [
+        (cp.OPTIMAL_INACCURATE, [1.0], "w: Clarabel status 'optimal_inaccurate'"),
+        (cp.OPTIMAL, None, "w: non-finite solution"),
+        (cp.OPTIMAL, [1.0, math.nan], "w: non-finite solution"),
+        (cp.OPTIMAL, [math.inf], "w: non-finite solution"),
+    ]
+    for status, value, reason in cases:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            with pytest.raises(alc.SolverFailure) as exc:
+                alc.clarabel(_FakeProblem(status), type("V", (), {"value": value})(), "w")
+        assert str(exc.value) == reason
+
+
+def test_exact_walks_its_tolerance_ladder_and_names_each_miss(monkeypatch):
+    """``exact`` tries Clarabel at 1e-10, 1e-10 without equilibration, 1e-9, ... 1e-6 (``tol_gap_abs`` =
+    ``tol_gap_rel`` = ``tol_feas`` = tol, 200 iterations), stops at the first optimum and names every miss:
+    a SolverFailure by its own text, a cvxpy SolverError as ``"<what>: <error>"``, joined by "; ". If all
+    ten fail, the SolverFailure holds the ten. One-link transmitters take their budget without a solve;
+    the solver's ``y = 1`` is the equal split (UAV 0: B = 2 on 2 links)."""
+    import cvxpy as cp
+
+    ladder = [(tol, extra) for tol in alc.EXACT_TOLS for extra in ({}, {"equilibrate_enable": False})]
+    whats = [f"tolerance {t:g}" + (" without equilibration" if x else "") for t, x in ladder]
+    calls: list[tuple[str, dict]] = []
+
+    def fake(problem, var, what, **settings):
+        calls.append((what, settings))
+        if len(calls) == 1:
+            raise alc.SolverFailure(f"{what}: Clarabel status 'optimal_inaccurate'")
+        if len(calls) < fails:
+            raise cp.error.SolverError("stalled")
+        return np.ones(var.shape)
+
+    monkeypatch.setattr(alc, "clarabel", fake)
+    sg = alk.Segments(np.array([0, 0, 1]), np.array([2.0, 3.0]), np.ones(2))
+    fails = 3
+    b, messages = alc.exact_bandwidth(np.array([1.0, 4.0, 2.0]), sg, N0, R_MIN)
+    assert b.tolist() == [1.0, 1.0, 3.0]
+    assert messages == [
+        "exact: optimal only at tolerance 1e-09 (tolerance 1e-10: Clarabel status 'optimal_inaccurate'; "
+        "tolerance 1e-10 without equilibration: stalled)"
+    ]
+    want = [dict(tol_gap_abs=t, tol_gap_rel=t, tol_feas=t, max_iter=200, **x) for t, x in ladder]
+    assert calls == list(zip(whats[:3], want[:3], strict=True))
+    calls.clear()
+    fails = 99
+    with pytest.raises(alc.SolverFailure) as exc:
+        alc.exact_bandwidth(np.array([1.0, 4.0, 2.0]), sg, N0, R_MIN)
+    misses = [f"{whats[0]}: Clarabel status 'optimal_inaccurate'"] + [f"{w}: stalled" for w in whats[1:]]
+    assert str(exc.value) == "; ".join(misses) and len(calls) == 10
+
+
+def test_clean_floors_at_1e_12_budget_and_scales_into_the_budget():
+    """:func:`clean`: ``b <- max(b, 1e-12 B_i)``, then divided by ``max(sum b / B_i, 1)``. B = 4 MHz:
+    (0, 4) -> floor 4e-12, sum 4 + 4e-12, so (4e-12, 4) / (1 + 1e-12); (3, 3) -> (2, 2); (1, 2) within the
+    budget is kept."""
+    sg = alk.Segments(np.zeros(2, dtype=int), np.array([4.0]), np.ones(1))
+    np.testing.assert_allclose(
+        alc.clean(np.array([0.0, 4.0]), sg), [4e-12, 4.0] / np.float64(1 + 1e-12), rtol=1e-15
+    )
+    np.testing.assert_array_equal(alc.clean(np.array([3.0, 3.0]), sg), [2.0, 2.0])
+    np.testing.assert_array_equal(alc.clean(np.array([1.0, 2.0]), sg), [1.0, 2.0])
+
+
+def test_cvx_problem_cache_keeps_the_32_most_recent(monkeypatch):
+    """The cvxpy problem cache holds at most 32 problems and drops the least recently used: 32 keys are all
+    kept; a 33rd drops the oldest, or the second oldest once the oldest was used again."""
+    for touch in (False, True):
+        monkeypatch.setattr(alc, "PROBLEMS", OrderedDict())
+        for k in range(32):
+            assert alc.cached(("t", k), lambda k=k: k) == k
+        assert len(alc.PROBLEMS) == 32 and ("t", 0) in alc.PROBLEMS
+        if touch:
+            assert alc.cached(("t", 0), lambda: -1) == 0  # a hit: not rebuilt, now the most recent
+        alc.cached(("t", 32), lambda: 32)
+        gone = ("t", 1) if touch else ("t", 0)
+        assert len(alc.PROBLEMS) == 32 and gone not in alc.PROBLEMS
+        assert list(alc.PROBLEMS)[-1] == ("t", 32)

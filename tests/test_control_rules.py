@@ -452,3 +452,18 @@ def test_execute_sums_relaxed_uav_steps():
     sc, dec, out = _one_task(UAV(pos=(10.0, 10.0), a_max=0.1), UAV(pos=(11.0, 10.0), a_max=0.1))
     ex = execute(sc, dec, out, t_max=0.25)
     assert len(ex.trajectory.t) == 7 and ex.n_relaxed == ex.trajectory.n_relaxed == 12
+
+
+def test_relaxation_bisection_starts_just_above_the_disc_points_slack(monkeypatch):
+    """The bisection's bracket is ``[0, hi0]``, ``hi0 = max_k (b_k - n_k . u_disc) + 1e-9`` (strictly above
+    the slack at which the disc point is feasible). At rest with u0 = 0 inside the discs, u_disc = 0, so
+    for -u_x >= 0.75 (a_max = 0.5) hi0 = 0.75 + 1e-9 and the first relaxed projection asks for
+    -u_x >= 0.75 - (0.75 + 1e-9) / 2 (feasible: the least slack is 0.25), the second for 0.75 - hi0 / 4."""
+    import dualgraph.physics.control.dynamics as dyn
+
+    asked, exact = [], dyn._project_exact
+    monkeypatch.setattr(dyn, "_project_exact", lambda x, y, d, h: asked.append(list(h)) or exact(x, y, d, h))
+    dyn.project_control((0.0, 0.0), (0.0, 0.0), 0.5, 5.0, CFG.dt, [(-1.0, 0.0, 0.75)])
+    hi0 = 0.75 + 1e-9
+    assert asked[2] == [(-1.0, 0.0, 0.75 - 0.5 * (0.0 + hi0))]
+    assert asked[3] == [(-1.0, 0.0, 0.75 - 0.5 * (0.0 + 0.5 * (0.0 + hi0)))]

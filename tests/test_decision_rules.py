@@ -123,7 +123,16 @@ def test_split_matrix_adds_repeated_entries():
      (Decision((0, 1, 2), ((0, 1),), (((0, 0.5),), ((1, 1.0),), ((2, 1.0),))), "split[0]",
       "fractions must sum to 1, got 0.5"),
      (Decision((0, 1, 2), ((0, 1),), (((0, 1.0),), ((1, 1.0),), ((2, 1.0 + 2e-6),))), "split[2]",
-      "fractions must sum to 1, got 1.000002")],
+      "fractions must sum to 1, got 1.000002"),
+     # every index is checked from below too (UAV indices are in [0, N)), each under its own field name
+     (Decision((0, -1, 2), (), ()), "assign[1]", "must be >= 0, got -1"),
+     (Decision((0, 1, 2), ((-1, 1),), ()), "topology[0][0]", "must be >= 0, got -1"),
+     (Decision((0, 1, 2), ((4, 1),), ()), "topology[0][0]", "must be < 4, got 4"),
+     (Decision((0, 1, 2), ((0, -1),), ()), "topology[0][1]", "must be >= 0, got -1"),
+     (Decision((0, 1, 2), ((0, 1),), (((0, 1.0),), ((-1, 1.0),), ((2, 1.0),))), "split[1].-1",
+      "must be >= 0, got -1"),
+     (Decision((0, 1, 2), ((0, 1),), (((0, 1.0),), ((1, -0.5), (0, 1.5)), ((2, 1.0),))), "split[1].1",
+      "must be >= 0, got -0.5")],
 )  # fmt: skip
 def test_validate_names_the_field_and_reason(sc, dec, field, reason):
     assert error_of(dec.validate, sc) == (field, reason)
@@ -132,6 +141,16 @@ def test_validate_names_the_field_and_reason(sc, dec, field, reason):
 def test_validate_accepts_zero_weight_off_the_computing_set_and_sums_within_tolerance(sc):
     Decision((0, 1, 2), ((0, 1),), (((0, 1.0), (2, 0.0)), ((1, 1.0),), ((2, 1.0 - 9e-7),))).validate(sc)
     Decision((0, 1, 2), ((1, 2),), (((0, 1.0),), ((1, 0.5), (2, 0.5)), ((1, 0.5), (2, 0.5)))).validate(sc)
+    # UAV 0 is a valid index at every place: as a link's second end (a link in either order) and in a split
+    Decision((1, 0, 2), ((1, 0),), (((1, 0.5), (0, 0.5)), ((0, 1.0),), ((2, 1.0),))).validate(sc)
+
+
+def test_adjacency_is_the_symmetric_boolean_matrix_of_the_retained_links():
+    """Decision.adjacency: ``A[i, j] = A[j, i] = True`` for each retained link, False elsewhere, dtype bool
+    (the retained-link indicator a_ij of the paper)."""
+    a = Decision((0, 0), ((0, 2), (1, 2)), ()).adjacency(3)
+    assert a.dtype == np.bool_
+    assert a.tolist() == [[False, False, True], [False, False, True], [True, True, False]]
 
 
 # ---------------------------------------------------------------------------------------------- rules
