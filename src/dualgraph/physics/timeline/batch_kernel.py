@@ -69,49 +69,50 @@ def hypot(x: float, y: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def _less(t1: float, m1: int, j1: int, t2: float, m2: int, j2: int) -> bool:
+def _less(t1: float, k1: int, t2: float, k2: int) -> bool:
+    """The arrival order ``(t, m, j)`` with ``(m, j)`` packed into one key ``m N + j`` (``0 <= j < N``, so
+    the keys order as the pairs do)."""
     if t1 != t2:
         return t1 < t2
-    if m1 != m2:
-        return m1 < m2
-    return j1 < j2
+    return k1 < k2
 
 
 @njit(cache=True)
-def _push(ht, hm, hj, hd, hc, n, t, m, j, d, c) -> int:
-    k = n
-    while k > 0:
-        p = (k - 1) >> 1
-        if _less(t, m, j, ht[p], hm[p], hj[p]):
-            ht[k], hm[k], hj[k], hd[k], hc[k] = ht[p], hm[p], hj[p], hd[p], hc[p]
-            k = p
+def _push(ht, hk, hc, n, t, k, c) -> int:
+    """Push a block arrival (time, key ``m N + j``, compute time) onto the binary heap of size n."""
+    q = n
+    while q > 0:
+        p = (q - 1) >> 1
+        if _less(t, k, ht[p], hk[p]):
+            ht[q], hk[q], hc[q] = ht[p], hk[p], hc[p]
+            q = p
         else:
             break
-    ht[k], hm[k], hj[k], hd[k], hc[k] = t, m, j, d, c
+    ht[q], hk[q], hc[q] = t, k, c
     return n + 1
 
 
 @njit(cache=True)
-def _pop(ht, hm, hj, hd, hc, n) -> int:
+def _pop(ht, hk, hc, n) -> int:
     """Remove the root (read it before calling); returns the new size."""
     n -= 1
     if n == 0:
         return 0
-    t, m, j, d, c = ht[n], hm[n], hj[n], hd[n], hc[n]
-    k = 0
+    t, k, c = ht[n], hk[n], hc[n]
+    q = 0
     while True:
-        a = 2 * k + 1
+        a = 2 * q + 1
         if a >= n:
             break
         b = a + 1
-        if b < n and _less(ht[b], hm[b], hj[b], ht[a], hm[a], hj[a]):
+        if b < n and _less(ht[b], hk[b], ht[a], hk[a]):
             a = b
-        if _less(ht[a], hm[a], hj[a], t, m, j):
-            ht[k], hm[k], hj[k], hd[k], hc[k] = ht[a], hm[a], hj[a], hd[a], hc[a]
-            k = a
+        if _less(ht[a], hk[a], t, k):
+            ht[q], hk[q], hc[q] = ht[a], hk[a], hc[a]
+            q = a
         else:
             break
-    ht[k], hm[k], hj[k], hd[k], hc[k] = t, m, j, d, c
+    ht[q], hk[q], hc[q] = t, k, c
     return n
 
 
@@ -159,7 +160,8 @@ def _sense(k, m, s_next, a_k, consts, posx, posy, osen, row_of, row_ptr, row_j, 
     """Commit the sensing of task m by its UAV at ``s_next`` (eq. eqTaskStartTimeEn): fly to the waypoint,
     sense, push its blocks' arrivals. Returns ``(C_m^sen, heap size, number of blocks)``."""
     tx, ty, trad, tdata, vmax, amax, sense, cmp, trapezoid = consts
-    ht, hm, hj, hd, hc = heap
+    ht, hk, hc = heap
+    n_uavs = posx.shape[0]
     i = a_k[m]
     px, py = posx[i], posy[i]
     dx, dy = tx[m] - px, ty[m] - py
@@ -182,7 +184,7 @@ def _sense(k, m, s_next, a_k, consts, posx, posy, osen, row_of, row_ptr, row_j, 
             j = row_j[e]
             d = x * data
             arr = c_sen if j == i else c_sen + d / rr[j]
-            nh = _push(ht, hm, hj, hd, hc, nh, arr, m, j, d, d * cmp[m, j])
+            nh = _push(ht, hk, hc, nh, arr, m * n_uavs + j, d * cmp[m, j])
             nb += 1
     n_left[m] = nb
     return c_sen, nh, nb
@@ -295,8 +297,9 @@ def run_batch(
     n_cand, m_tasks = assign.shape
     n_uavs = posx0.shape[0]
     cap = ht0.shape[0] + m_tasks * n_uavs + 1
-    heap = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap), np.empty(cap))
-    ht, hm, hj, hd, hc = heap
+    heap = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap))  # arrival, key m N + j, compute time
+    ht, hk, hc = heap
+    hk0 = hm0 * n_uavs + hj0  # hd0 (the block's data) is not needed: its compute time hc0 is
     posx, posy, osen, ocmp = np.empty(n_uavs), np.empty(n_uavs), np.empty(n_uavs), np.empty(n_uavs)
     ready, ready_at, fmax, finish = np.empty(m_tasks), np.empty(m_tasks), np.empty(m_tasks), np.empty(m_tasks)
     preds_left, n_left = np.empty(m_tasks, np.int64), np.empty(m_tasks, np.int64)
@@ -308,7 +311,7 @@ def run_batch(
         ready[:], ready_at[:], fmax[:], finish[:] = ready0, ready_at0, fmax0, finish0
         preds_left[:], n_left[:] = preds_left0, n_left0
         nh = n_heap0
-        ht[:nh], hm[:nh], hj[:nh], hd[:nh], hc[:nh] = ht0, hm0, hj0, hd0, hc0
+        ht[:nh], hk[:nh], hc[:nh] = ht0, hk0, hc0
         npool = n_pool0
         pool[:npool] = pool0
         now = now0
@@ -336,8 +339,10 @@ def run_batch(
                         osen, a_k,
                     )  # fmt: skip
             elif nh > 0:  # ---- a block arrives at UAV j: FCFS compute; its task may finish
-                now, mb, j, t_cmp = ht[0], hm[0], hj[0], hc[0]
-                nh = _pop(ht, hm, hj, hd, hc, nh)
+                now, key, t_cmp = ht[0], hk[0], hc[0]
+                mb = key // n_uavs
+                j = key - mb * n_uavs
+                nh = _pop(ht, hk, hc, nh)
                 o = ocmp[j]
                 fin = (now if now > o else o) + t_cmp
                 ocmp[j] = fin
