@@ -7,6 +7,7 @@ Each test states one rule with numbers and fails if that rule is changed in
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import warnings
@@ -26,7 +27,7 @@ from dualgraph.physics.channel import LN2, pmin, pmin_derivative
 from dualgraph.physics.decision import Decision, mean_split_decision
 from dualgraph.physics.errors import ValidationError
 from dualgraph.physics.generator import generate_scenario
-from dualgraph.physics.scenario import Scenario, TaskCol
+from dualgraph.physics.scenario import UAV, Link, Params, Scenario, Task, TaskCol
 
 EPS = np.finfo(float).eps
 N0, R_MIN = 0.018, 0.1
@@ -795,3 +796,155 @@ def test_cvx_problem_cache_keeps_the_32_most_recent(monkeypatch):
         gone = ("t", 1) if touch else ("t", 0)
         assert len(alc.PROBLEMS) == 32 and gone not in alc.PROBLEMS
         assert list(alc.PROBLEMS)[-1] == ("t", 32)
+
+
+# ---------------------------------------------------------------- which path allocate takes
+
+
+def _counted_paths(monkeypatch) -> dict[str, int]:
+    """Count allocate's calls of the plain-float kernel and of the numpy path."""
+    calls = {"scalar": 0, "arrays": 0}
+    scalar, arrays = al.allocate_scalar, al.allocate_arrays
+
+    def count_scalar(*args, **kwargs):
+        calls["scalar"] += 1
+        return scalar(*args, **kwargs)
+
+    def count_arrays(*args, **kwargs):
+        calls["arrays"] += 1
+        return arrays(*args, **kwargs)
+
+    monkeypatch.setattr(al, "allocate_scalar", count_scalar)
+    monkeypatch.setattr(al, "allocate_arrays", count_arrays)
+    return calls
+
+
+def _four_uavs(**uav1) -> Scenario:
+    """UAVs 0-3 (defaults: B = 30 MHz, P = 1 W) with the candidate links (0, 1), g_bar = 0.5, and (2, 3),
+    g_bar = 2; ``uav1`` replaces fields of UAV 1. One task (10 Mbit)."""
+    uavs = [UAV(pos=(10.0 * k, 0.0)) for k in range(4)]
+    uavs[1] = dataclasses.replace(uavs[1], **uav1)
+    links = (Link(0, 1, 0.5, 1.0), Link(2, 3, 2.0, 1.0))
+    return Scenario(uavs=tuple(uavs), tasks=(Task(center=(0.0, 0.0)),), deps=(), links=links)
+
+
+def test_allocate_takes_the_plain_float_path_up_to_small_links_directed_links(monkeypatch):
+    """``allocate(method="kkt")`` is solved in plain floats iff ``2 len(topology) <= _SMALL_LINKS`` (96): 11
+    UAVs, all 55 pairs candidate links, 48 retained pairs (one given reversed, ``(1, 0)``) -> 96 directed
+    links, one plain-float solve and no numpy call. 49 pairs, or the same 48 with one repeated (49 entries,
+    still 96 directed links: the rule counts the topology's entries), go to the numpy path."""
+    assert ala._SMALL_LINKS == 96
+    links = tuple(Link(i, j, 0.01 * (1 + (7 * i + j) % 5), 0.5) for i in range(11) for j in range(i + 1, 11))
+    sc = Scenario(
+        uavs=tuple(UAV(pos=(10.0 * k, 0.0)) for k in range(11)),
+        tasks=tuple(Task(center=(0.0, 0.0)) for _ in range(4)),
+        deps=(),
+        links=links,
+    )
+    pairs = [(lk.i, lk.j) for lk in links]
+    pairs[0] = (1, 0)
+    calls = _counted_paths(monkeypatch)
+    for topology, want in [
+        (pairs[:48], {"scalar": 1, "arrays": 0}),
+        (pairs[:49], {"scalar": 0, "arrays": 1}),
+        ([*pairs[:48], pairs[5]], {"scalar": 0, "arrays": 1}),
+    ]:
+        calls.update(scalar=0, arrays=0)
+        a = allocate(sc, mean_split_decision(sc, [0, 1, 2, 3], tuple(topology)))
+        assert calls == want and a.method == "kkt" and len(a.rates) == 2 * len(set(topology))
+
+
+def test_allocate_passes_eps_to_the_plain_float_path(monkeypatch):
+    """eq. eqResidualDistribution's ``eps`` (the option) on the plain-float path: one link (0, 1) carrying
+    D = 10 Mbit at g_bar = 0.5 (weight W = D g_bar = 5): the residual power ``P - sum pmin`` goes out in the
+    share ``W / (W + eps)``, half of it at eps = 5, all of it at eps = 0 (the sum of powers is then P = 1 W
+    exactly). Both are solved in plain floats; an eps that is not a Python number (np.float32) goes to the
+    numpy path, with the same result to rounding."""
+    sc = _four_uavs()
+    dec = Decision(assign=(0,), topology=((0, 1),), split=(((1, 1.0),),))
+    calls = _counted_paths(monkeypatch)
+    for eps, share in [(5.0, 0.5), (0.0, 1.0), (5, 0.5)]:
+        calls.update(scalar=0, arrays=0)
+        a = allocate(sc, dec, eps=eps)
+        assert calls == {"scalar": 1, "arrays": 0}
+        m = a.min_power[0]
+        assert a.power[0, 1] == pytest.approx(m + share * (1.0 - m), rel=1e-12)
+    calls.update(scalar=0, arrays=0)
+    a = allocate(sc, dec, eps=np.float32(5.0))
+    assert calls == {"scalar": 0, "arrays": 1}
+    assert a.power[0, 1] == pytest.approx(m + 0.5 * (1.0 - m), rel=1e-12)
+
+
+def test_allocate_names_the_first_non_candidate_directed_link():
+    """A retained link that is not a candidate link (``g_bar = 0``) is an error naming the first such
+    directed link in sorted order: topology ((2, 3), (0, 1), (1, 3), (0, 2)) has the directed links (0, 1),
+    (0, 2), (1, 0), (1, 3), ...; (0, 2) and (1, 3) are not candidates, so (0, 2) (index 1; the candidate
+    (0, 1) before it has g_bar = 0.5 < 1) is named."""
+    dec = Decision(assign=(0,), topology=((2, 3), (0, 1), (1, 3), (0, 2)), split=(((1, 1.0),),))
+    with pytest.raises(ValueError) as e:
+        allocate(_four_uavs(), dec)
+    assert str(e.value) == "decision.topology: (0, 2) is not a candidate link (g_bar = 0)"
+
+
+def test_allocate_sends_unusual_budgets_loads_and_parameters_to_the_numpy_path(monkeypatch):
+    """The plain-float path takes only transmitters with ``0 < B < inf`` and ``0 <= P < inf`` (B = 0.5 MHz
+    and P = 0 are ordinary: P = 0 is infeasible), finite N0 > 0, R_min > 0 and task data, and finite loads
+    >= 0; anything else goes to the numpy path, which raises its own error (or, for an infinite N0 or R_min,
+    returns NaN allocations marked infeasible)."""
+    dec = Decision(assign=(0,), topology=((0, 1), (2, 3)), split=(((1, 1.0),),))
+    local = Decision(assign=(0,), topology=((0, 1), (2, 3)), split=(((0, 1.0),),))
+    budgets = "b_max / p_max: transmitters need finite b_max > 0 and p_max >= 0"
+    loads = "g_bar / loads: must be finite, g_bar > 0 and loads >= 0"
+    base = _four_uavs()
+    errors = [
+        (_four_uavs(b_max=0.0), dec, budgets),
+        (_four_uavs(b_max=math.inf), dec, budgets),
+        (_four_uavs(p_max=math.inf), dec, budgets),
+        (dataclasses.replace(base, tasks=(Task(center=(0.0, 0.0), data=math.inf),)), dec, loads),
+        (dataclasses.replace(base, tasks=(Task(center=(0.0, 0.0), data=-math.inf),)), local, loads),
+        (base, Decision(assign=(0,), topology=dec.topology, split=(((1, -0.5),),)), loads),
+        (base, Decision(assign=(0,), topology=dec.topology, split=(((1, 1e308),),)), loads),  # D = inf
+        (dataclasses.replace(base, links=(Link(0, 1, math.inf, 1.0), base.links[1])), dec, loads),
+        (
+            dataclasses.replace(base, links=(), params=Params(N0=0.0)),
+            Decision(assign=(0,), topology=(), split=(((0, 1.0),),)),
+            "n0, r_min, eps: need > 0, > 0, >= 0; got 0.0, 0.1, 1e-12",
+        ),
+    ]
+    calls = _counted_paths(monkeypatch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for sc, d, reason in errors:
+            calls.update(scalar=0, arrays=0)
+            with pytest.raises(ValueError) as e:
+                allocate(sc, d)
+            assert str(e.value) == reason and calls == {"scalar": 0, "arrays": 1}
+        for params in (Params(R_min=math.inf), Params(N0=math.inf)):
+            calls.update(scalar=0, arrays=0)
+            a = allocate(dataclasses.replace(base, params=params), dec)
+            assert calls == {"scalar": 0, "arrays": 1} and not any(a.feasible_by_uav.values())
+    for sc, feasible in [(_four_uavs(b_max=0.5), True), (_four_uavs(p_max=0.0), False)]:
+        calls.update(scalar=0, arrays=0)
+        a = allocate(sc, dec)
+        assert calls == {"scalar": 1, "arrays": 0} and a.feasible_by_uav[1] is feasible
+        assert a.bandwidth[1, 0] == sc.uavs[1].b_max  # its one out-link takes the whole budget
+
+
+@pytest.mark.parametrize("x", [math.inf, -math.inf])
+def test_allocate_rejects_an_infinite_local_split_entry(x):
+    """A split entry must be finite even where it stays on the sensing UAV (``j = assign[m]``, no load):
+    ``(0, inf)`` for task 0 sensed by UAV 0 is named as ``decision.split[0].0``."""
+    dec = Decision(assign=(0,), topology=((0, 1),), split=(((0, x),),))
+    with pytest.raises(ValidationError) as e:
+        allocate(_four_uavs(), dec)
+    assert (e.value.field, e.value.reason) == ("decision.split[0].0", f"must be finite, got {x}")
+
+
+def test_stray_data_below_one_mbit_uses_the_absolute_threshold():
+    """Below a total of 1 Mbit the stray-data threshold is the absolute 1e-9 Mbit (``max(1, total)``):
+    1.5e-9 Mbit stray of 0.5 Mbit in total is reported (threshold 1e-9 x 1, not 0.5e-9), 0.5e-9 is not."""
+    assert al._stray(0.5, 0.5 - 1.5e-9) != ()
+    assert al._stray(1.5e-9, 0.0) == (
+        "decision: 1.5e-09 Mbit split over links that are not retained (ignored)",
+    )
+    assert al._stray(0.5, 0.5 - 0.5e-9) == ()

@@ -12,7 +12,15 @@ import warnings
 import numpy as np
 import pytest
 
-from dualgraph.physics.channel import LN2, equivalent_gain, pmin, pmin_derivative, rate
+from dualgraph.physics.channel import (
+    LN2,
+    equivalent_gain,
+    los_probability,
+    path_gain,
+    pmin,
+    pmin_derivative,
+    rate,
+)
 
 
 def test_pmin_scales_with_the_bandwidth():
@@ -59,3 +67,13 @@ def test_equivalent_gain_is_float_for_integer_inputs():
     the API; its single-factor dtype mutants are equivalent: the other factor stays float)."""
     got = equivalent_gain(np.array([2, 3]), np.array([3, 1]))
     assert got.dtype == np.float64 and got.tolist() == [6.0, 3.0]
+
+
+def test_distances_are_taken_as_floats():
+    """``g = beta0 max(d, d_min)^(-alpha)`` and ``rho_LOS = exp(-d / d_LOS)`` on integer inputs as on floats:
+    d = (1, 2, 4), beta0 = 100, alpha = 2, d_min = 1 (all integers) -> (100, 25, 6.25) (an integer power
+    ``2^-2`` is not defined on integer arrays); unsigned distances (0, 150) m, d_LOS = 150 -> (1, e^-1)
+    (negated as unsigned integers they would wrap around)."""
+    np.testing.assert_allclose(path_gain(np.array([1, 2, 4]), 100, 2, 1), [100.0, 25.0, 6.25], rtol=1e-15)
+    got = los_probability(np.array([0, 150], dtype=np.uint16), 150)
+    np.testing.assert_allclose(got, [1.0, math.exp(-1.0)], rtol=1e-15)
