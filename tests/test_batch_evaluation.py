@@ -661,3 +661,40 @@ def test_rule_rates_refuse_a_batch_of_the_wrong_length(dense, monkeypatch):
     rr = RuleRates(lambda i, tasks: np.zeros(3), 3, range(3), lambda tx, masks: np.ones((1, 3)))
     with pytest.raises(ValueError):
         rr.many(np.asarray([[0, 0, 2]]))
+
+
+def test_dense_table_computes_each_key_once_and_only_where_there_is_one(monkeypatch):
+    """RuleRates.dense_table: every (i, mask) key of the dense table computed, each once, the missing ones in
+    one batch call in increasing mask N + i (N = 3, P = 2: 3 x 4 = 12 keys, the 2 looked up before not again),
+    ``ids[i, mask]`` naming the key's own row; a second call computes nothing. None without a dense table
+    (dense table off, or no batch function)."""
+    import dualgraph.physics.timeline.batch as batch
+
+    n, pending = 3, (0, 2)
+    rr, row, calls = _counted_rule_rates(n, pending)
+    rr.many(np.asarray([[1, 0, 1]]))  # keys (0, 0b00), (1, 0b11), (2, 0b00): computed first
+    first = len(calls["batch"][0])
+    ids, matrix = rr.dense_table()
+    assert first == 3 and len(calls["batch"]) == 2
+    rest = calls["batch"][1]
+    assert len(rest) == n * 4 - first and [mk * n + i for i, mk in rest] == sorted(
+        mk * n + i for i, mk in rest
+    )
+    assert ids.shape == (n, 4) and len(matrix) == n * 4 == len(set(ids.reshape(-1).tolist()))
+    for i in range(n):
+        for mk in range(4):
+            tasks = tuple(t for a, t in enumerate(pending) if mk >> a & 1)
+            assert matrix[ids[i, mk]].tolist() == row(i, tasks).tolist()
+    again = rr.dense_table()
+    assert len(calls["batch"]) == 2 and np.array_equal(again[0], ids)
+    assert RuleRates(lambda i, t: row(i, t), n, pending).dense_table() is None  # no batch function
+    monkeypatch.setattr(batch, "_DENSE_MAX", 0)
+    assert _counted_rule_rates(n, pending)[0].dense_table() is None  # the sparse store
+
+
+def test_rule_rates_refuses_a_batch_with_the_wrong_number_of_rows():
+    """A batch function must give one rate row per key asked for: otherwise a ValueError naming it (two
+    assignments of one task to two UAVs ask for all 4 keys (i, mask) of N = 2, P = 1)."""
+    rr = RuleRates(lambda i, t: np.zeros(2), 2, (0,), lambda tx, masks: np.zeros((1, 2)))
+    with pytest.raises(ValueError, match=r"^batch: one rate row per key expected, got 1 for 4 keys$"):
+        rr.many(np.asarray([[0], [1]]))
