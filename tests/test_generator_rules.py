@@ -278,3 +278,16 @@ def test_candidate_links_defaults_and_range_boundary():
     assert (
         candidate_pairs(quad, 61.0, 2) == candidate_pairs(quad, 60.0, 3) == [(0, 1), *candidate_pairs(quad)]
     )
+
+
+def test_components_label_each_connected_part_in_order_of_its_first_uav():
+    """_components: the connected parts of the UAV graph labelled 0, 1, 2, ... in order of their lowest
+    index (candidate_pairs joins parts while the largest label is above 0). Worked: edges 0-3 and 2-4 on
+    6 UAVs give parts {0, 3}, {1}, {2, 4}, {5}: labels [0, 1, 2, 0, 2, 3]."""
+    from dualgraph.physics.generator import _components
+
+    adj = np.zeros((6, 6), dtype=bool)
+    for i, j in ((0, 3), (2, 4)):
+        adj[i, j] = adj[j, i] = True
+    assert _components(adj).tolist() == [0, 1, 2, 0, 2, 3]
+    assert _components(np.ones((3, 3), dtype=bool)).tolist() == [0, 0, 0]
