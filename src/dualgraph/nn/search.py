@@ -72,14 +72,16 @@ def k_best_assignments(logp: np.ndarray) -> Iterator[tuple[tuple[int, ...], floa
     n = logp.shape[1]
     ranks = (0,) * p
     heap = [(-float(srt[:, 0].sum()), ranks, 0)]
+    order_l, srt_l = order.tolist(), srt.tolist()  # plain ints and floats: the same numbers, no numpy scalars
     while heap:
         neg, ranks, last = heapq.heappop(heap)
-        yield tuple(int(order[a, r]) for a, r in enumerate(ranks)), -neg
+        yield tuple(order_l[a][r] for a, r in enumerate(ranks)), -neg
         for a in range(last, p):
             r = ranks[a]
             if r + 1 < n:
                 child = ranks[:a] + (r + 1,) + ranks[a + 1 :]
-                heapq.heappush(heap, (neg + float(srt[a, r] - srt[a, r + 1]), child, a))
+                row = srt_l[a]
+                heapq.heappush(heap, (neg + (row[r] - row[r + 1]), child, a))
 
 
 @dataclass
