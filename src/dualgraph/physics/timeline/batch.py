@@ -235,11 +235,11 @@ class RuleRates:
         miss = ids < 0
         if miss.any():
             if self.prefill and dense.size <= _PREFILL:  # a small table: every row not computed yet, at once
-                keys = np.flatnonzero(dense.T.reshape(-1) < 0)  # key mask N + i: row-major over (mask, i)
+                self.dense_table()
             else:
                 keys = np.unique(masks[miss] * n + np.broadcast_to(cols, masks.shape)[miss])
-            tx, mk = keys % n, keys // n
-            dense[tx, mk] = self._compute(tx, mk)
+                tx, mk = keys % n, keys // n
+                dense[tx, mk] = self._compute(tx, mk)
             ids = dense[cols, masks]
         return ids
 
