@@ -51,7 +51,7 @@ from dualgraph.physics.timeline import simulate  # noqa: E402
 
 # evaluation budgets per size group (simulations): local_search and the learned search at each
 BUDGETS = {
-    "5x1-6": (10, 25, 50),
+    "5x1-6": (10, 25, 50, 100, 150),
     "10x20": (100, 250, 500, 1000),
     "20x50": (250, 500, 1000, 1500, 2000, 3000),
 }
@@ -80,10 +80,12 @@ class Learned:
         return self.last.decision
 
 
-def methods(group: str, policy, prior: str = "dense") -> list[tuple[str, str, object]]:
+def methods(group: str, policy, prior: str = "dense", sizes=None) -> list[tuple[str, str, object]]:
     """``(name, budget label, method)`` of one size group; ``prior``: how the learned search computes the
     policy's logits (``dense``: the compiled kernel, ``traced``: the traced torch forward; the same logits
-    to float32 rounding), and ``learned_traced`` is the default search on the traced forward."""
+    to float32 rounding), and ``learned_traced`` is the default search on the traced forward. ``sizes``: a
+    second policy (the one trained across sizes) whose K = 1 decision and learned search (default and every
+    budget) are added as ``policy_k1_sizes`` / ``learned_sizes``."""
     fast = {"dense": True} if prior == "dense" else {"traced": True}
     out: list[tuple[str, str, object]] = [
         ("greedy", "", make_method("greedy")),
@@ -97,9 +99,14 @@ def methods(group: str, policy, prior: str = "dense") -> list[tuple[str, str, ob
         ("learned_traced", "default", Learned(policy, own=False, traced=True)),
         ("policy_search", "default", PolicyMethod(policy, plan="search")),
     ]
+    if sizes is not None:
+        out.append(("policy_k1_sizes", "", PolicyMethod(sizes)))
+        out.append(("learned_sizes", "default", Learned(sizes, own=False, **fast)))
     for b in BUDGETS[group]:
         out.append(("local_search", str(b), LocalSearch(max_evals=b)))
         out.append(("learned", str(b), Learned(policy, max_evals=b, own=False, **fast)))
+        if sizes is not None:
+            out.append(("learned_sizes", str(b), Learned(sizes, max_evals=b, own=False, **fast)))
     b = BUDGETS[group][-1]
     # ablations at the largest budget: the moves in a random order; one move per batch (no combining)
     out.append(
@@ -116,8 +123,8 @@ def score(sc, dec) -> tuple[float, float, int]:
     return objective(out), out.makespan, out.n_success
 
 
-def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search, prior="dense"):
-    meths = methods(group, policy, prior)
+def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search, prior="dense", sizes=None):
+    meths = methods(group, policy, prior, sizes)
     warm = scenario_for_seed(seed0 - 1, n, ms[-1], complexity)  # not one of the measured scenarios
     for _, _, m in meths:
         m.decide(warm)
@@ -142,7 +149,10 @@ def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search,
         if group.startswith("5x"):
             ref_dec, ref_name = Oracle(STRONG_RULE).decide(sc), "oracle"
         else:
-            ref_dec, ref_name = learned_search(policy, sc, **LONG, own=False).decision, "long_learned"
+            long_policy, ref_name = (
+                (sizes, "long_learned_sizes") if sizes is not None else (policy, "long_learned")
+            )
+            ref_dec = learned_search(long_policy, sc, **LONG, own=False).decision
         ref_time, ref_cpu = time.perf_counter() - t0, time.process_time() - c0
         obj, span, succ = score(sc, ref_dec)
         res.append(dict(method=ref_name, budget="", objective=obj, makespan=span, n_success=succ,
@@ -206,6 +216,8 @@ LABELS = {
     "policy_search_local": "policy + local search (search_local)", "learned": "learned search",
     "policy_search": "plan=search (learned, own X)", "learned_random_order": "learned, random move order",
     "learned_single_move": "learned, one move per batch", "learned_traced": "learned search (traced forward)",
+    "policy_k1_sizes": "policy K = 1 (trained across sizes)",
+    "learned_sizes": "learned search (prior trained across sizes)",
 }  # fmt: skip
 
 
@@ -213,6 +225,7 @@ COLORS = {
     "local_search": "#2ca02c", "learned": "#d62728", "policy_search": "#f4a6a6", "heft_all": "#8c564b",
     "learned_random_order": "#7f7f7f", "learned_single_move": "#ff7f0e", "policy_search_local": "#bcbd22",
     "policy_k1": "#9467bd", "policy_k16_sim": "#1f77b4", "learned_traced": "#e377c2",
+    "policy_k1_sizes": "#17becf", "learned_sizes": "#800000",
 }  # fmt: skip  # the two searches in green / red; the rest from the shared style
 
 
@@ -237,7 +250,7 @@ def plot(summary_csv: Path, figures: Path) -> list[Path]:
                 (float(r["cpu_ms"]), float(r["gap_pct"]), float(r["gap_ci"]))
                 for r in sel
                 if r["method"] == method
-                and (r["budget"] != "default" or method not in ("learned", "local_search"))
+                and (r["budget"] != "default" or method not in ("learned", "local_search", "learned_sizes"))
             )
             default = [r for r in sel if r["method"] == method and r["budget"] == "default"]
             color = COLORS.get(method) or _color(LABELS[method])
@@ -245,7 +258,7 @@ def plot(summary_csv: Path, figures: Path) -> list[Path]:
             ax.errorbar(
                 xs, ys, yerr=es, marker="o", ms=4, lw=1.2, capsize=2, color=color, label=LABELS[method]
             )
-            for r in default if method in ("learned", "local_search") else ():
+            for r in default if method in ("learned", "local_search", "learned_sizes") else ():
                 ax.plot(float(r["cpu_ms"]), float(r["gap_pct"]), marker="*", ms=11, color=color, ls="none")
         ref = "strong oracle" if group.startswith("5x") else "best known"
         ax.set_xscale("log")
@@ -259,14 +272,61 @@ def plot(summary_csv: Path, figures: Path) -> list[Path]:
     return save(fig, figures, "quality_time")
 
 
+def targets(rows) -> str:
+    """The paired comparisons behind the issue's targets, from ``episodes.csv``'s rows: every learned search
+    (and budget) minus ``local_search`` (default) in makespan s and % with the CPU-time ratio, each K = 1
+    policy minus ``heft_all`` in %, and the ablations minus the learned search at the same budget."""
+    by = defaultdict(dict)
+    for r in rows:
+        by[(r["group"], r["method"], r["budget"])][r["seed"]] = r
+    groups = list(dict.fromkeys(r["group"] for r in rows))
+    out = []
+
+    def paired(a, b):
+        common = sorted(set(a) & set(b))
+        ds = ci([float(a[s]["makespan"]) - float(b[s]["makespan"]) for s in common])
+        dp = ci([100 * (float(a[s]["makespan"]) / float(b[s]["makespan"]) - 1) for s in common])
+        cpu = [statistics.fmean(float(x[s]["cpu_time"]) for s in common) * 1e3 for x in (a, b)]
+        return ds, dp, cpu, len(common)
+
+    for g in groups:
+        ls = by.get((g, "local_search", "default"), {})
+        for (gg, method, budget), per in by.items():
+            if gg != g or not method.startswith("learned") or "_order" in method or "_move" in method:
+                continue
+            ds, dp, cpu, n = paired(per, ls)
+            out.append(
+                f"{g} {method} {budget} - LS s: {ds[0]:+.3f} ± {ds[1]:.3f} (n={n}) "
+                f"%: {dp[0]:+.3f} ± {dp[1]:.3f} cpu {cpu[0]:.1f} vs {cpu[1]:.1f} ms ({cpu[0] / cpu[1]:.2f}x)"
+            )
+        ha = by.get((g, "heft_all", ""), {})
+        for k1 in ("policy_k1", "policy_k1_sizes"):
+            if (g, k1, "") in by:
+                _, dp, _, n = paired(by[(g, k1, "")], ha)
+                out.append(f"{k1} - heft_all {g} %: {dp[0]:+.3f} ± {dp[1]:.3f} (n={n})")
+        for abl in ("learned_random_order", "learned_single_move"):
+            for (gg, method, budget), per in by.items():
+                if gg == g and method == abl:
+                    ds, _, _, n = paired(per, by.get((g, "learned", budget), {}))
+                    out.append(f"{g} {abl} {budget} - learned s: {ds[0]:+.3f} ± {ds[1]:.3f} (n={n})")
+    return "\n".join(out) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--groups", default="5x1-6:60,10x20:12,20x50:6")
     ap.add_argument("--seed0", type=int, default=10_000_000, help="first seed (default: the test seeds)")
     ap.add_argument("--complexity", type=float, default=0.3)
     ap.add_argument("--checkpoint", default="checkpoints/default.pt")
+    ap.add_argument(
+        "--sizes-checkpoint", default="checkpoints/sizes.pt",
+        help="a second policy (trained across sizes) for the *_sizes rows; '' leaves them out",
+    )  # fmt: skip
     ap.add_argument("--out", default="results/quality_time")
     ap.add_argument("--plot", action="store_true", help="only draw figures/quality_time from --out's summary")
+    ap.add_argument(
+        "--targets", action="store_true", help="only print (and write targets.txt) the paired comparisons"
+    )  # fmt: skip
     ap.add_argument("--figures", default="figures")
     ap.add_argument(
         "--prior", choices=("dense", "traced"), default="dense",
@@ -276,13 +336,20 @@ def main(argv=None) -> int:
     if args.plot:
         print(plot(Path(args.out) / "summary.csv", Path(args.figures)))
         return 0
+    if args.targets:
+        with open(Path(args.out) / "episodes.csv", newline="") as fh:
+            text = targets(list(csv.DictReader(fh)))
+        (Path(args.out) / "targets.txt").write_text(text)
+        print(text, end="")
+        return 0
     torch.set_num_threads(1)
     policy = DualGraphPolicy.from_checkpoint(args.checkpoint)
+    sizes = DualGraphPolicy.from_checkpoint(args.sizes_checkpoint) if args.sizes_checkpoint else None
     rows: list[dict] = []
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for group, n, ms, count in parse_groups(args.groups):
-        run_group(group, n, ms, count, args.seed0, args.complexity, policy, rows, LONG, args.prior)
+        run_group(group, n, ms, count, args.seed0, args.complexity, policy, rows, LONG, args.prior, sizes)
         with open(out / "episodes.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
             w.writeheader()

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from test_batch_evaluation import _mid_state
 
 from dualgraph import generate_scenario
 from dualgraph.baselines.oracle import (
@@ -17,8 +18,15 @@ from dualgraph.baselines.oracle import (
     SearchBudget,
     local_assignment_values,
 )
+from dualgraph.nn import search as search_mod
 from dualgraph.nn.method import PolicyMethod
-from dualgraph.nn.search import k_best_assignments, learned_search, policy_prior, traced_assign_logits
+from dualgraph.nn.search import (
+    k_best_assignments,
+    k_best_choices,
+    learned_search,
+    policy_prior,
+    traced_assign_logits,
+)
 from dualgraph.physics.timeline import Timeline
 from dualgraph.physics.timeline.batch import BatchEvaluator
 
@@ -50,6 +58,27 @@ def test_k_best_assignments_are_the_exact_top_k_in_order():
         assert math.isclose(v, sum(lp[a, c] for a, c in enumerate(ch)))
     assert got[0][0] == tuple(lp.argmax(1))
     assert list(k_best_assignments(np.zeros((0, 3)))) == [((), 0.0)]
+
+
+def test_k_best_choices_are_the_generator_s_first_k_in_order():
+    """The compiled enumeration: the same assignments in the same order as the generator, ties included
+    (rounded and equal log-probabilities), every size it takes (N^P < 2^62) and the generator beyond."""
+    rng = np.random.default_rng(1)
+    for t in range(600):
+        p, n = int(rng.integers(0, 9)), int(rng.integers(1, 7))
+        lp = rng.normal(size=(p, n))
+        if t % 3 == 0:
+            lp = np.round(lp, 1)
+        if t % 5 == 0 and p:
+            lp[:] = lp[:, :1]
+        k = int(rng.integers(1, 90))
+        want = [c for c, _ in itertools.islice(k_best_assignments(lp), k)]
+        got = k_best_choices(lp, k)
+        assert got.shape == (len(want), p) and [tuple(r) for r in got.tolist()] == want
+    big = rng.normal(size=(30, 6))  # 6^30 > 2^62: the generator's path
+    assert [tuple(r) for r in k_best_choices(big, 5).tolist()] == [
+        c for c, _ in itertools.islice(k_best_assignments(big), 5)
+    ]
 
 
 # ---------------------------------------------------------------------------------------------- budgets
@@ -162,6 +191,43 @@ def test_plan_search_is_the_learned_search_and_search_local_the_earlier_plan(shi
     assert old == (found if key(sc, found) > key(sc, own) else own)
     r = PolicyMethod(shipped, plan="search", max_evals=5).decide(sc)
     assert r == learned_search(shipped, sc, max_evals=5).decision
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_scoring_gives_the_python_search(shipped, seed, monkeypatch):
+    """``compiled`` (small pending sets: the dense rate table and the compiled scorer) against the batch
+    evaluator's Python path: the same decision, simulations, moves, descents and trace, at t = 0 and mid
+    episode, with and without a budget and the policy's own decision; the compiled scorer did run."""
+    rng = np.random.default_rng([23, seed])
+    n, m = int(rng.integers(1, 6)), int(rng.integers(1, 7))
+    sc = sc_of(300 + seed, n, m)
+    tl = _mid_state(sc, rng, "trapezoid" if seed % 4 == 1 else "constant", 1) if seed % 2 else None
+    calls = []
+    real = search_mod.score_kernel
+
+    def counted(st, a):
+        calls.append(len(a))
+        return real(st, a)
+
+    monkeypatch.setattr(search_mod, "score_kernel", counted)
+    for budget, own in ((None, False), (7, True), (40, False)):
+        a, b = (
+            learned_search(shipped, sc, tl, max_evals=budget, own=own, dense=not own, compiled=c)
+            for c in (True, False)
+        )
+        assert a.decision == b.decision and (a.evals, a.moves, a.descents) == (b.evals, b.moves, b.descents)
+        assert a.from_policy == b.from_policy and [t[::2] for t in a.trace] == [t[::2] for t in b.trace]
+    pending = len(Timeline(sc).unstarted) if tl is None else len(tl.unstarted)
+    assert bool(calls) == (pending > 0 and (n << pending) <= 512)
+
+
+def test_compiled_scoring_is_not_used_for_large_pending_sets(shipped, monkeypatch):
+    def boom(*_):
+        raise AssertionError("score_kernel called for a large pending set")
+
+    monkeypatch.setattr(search_mod, "score_kernel", boom)
+    r = learned_search(shipped, sc_of(70, 8, 12), max_evals=30, own=False)
+    assert r.evals <= 30
 
 
 # ---------------------------------------------------------------------------------------- determinism, sizes

@@ -53,6 +53,44 @@ def _slot(keys, code) -> int:
 
 
 @njit(cache=True)
+def score_kernel(st, assign):
+    """``(-objective, makespan)`` ``[K, 2]`` of the full assignments ``assign`` ``[K, M]`` in one
+    :func:`run_batch` call, every transmitter's rate row looked up in the dense ``(i, mask)`` table (``st``:
+    :func:`~dualgraph.baselines.oracle.kernel_job`'s; the numbers of the batch evaluator's ``assignments``,
+    tested)."""
+    consts, state, rows, dense, rate_rows, pend, n, w0, w1 = st
+    k_new, m_tasks = assign.shape
+    row_of = np.empty((k_new, m_tasks), np.int64)
+    rate_idx = np.empty((k_new, n), np.int64)
+    masks = np.zeros(n, np.int64)
+    for q in range(k_new):
+        masks[:] = 0
+        for b in range(pend.shape[0]):
+            masks[assign[q, pend[b]]] |= np.int64(1) << b
+        for t in range(m_tasks):
+            row_of[q, t] = t * n + assign[q, t]
+        for i in range(n):
+            rate_idx[q, i] = dense[i, masks[i]]
+    ms, ns, ws = np.empty(k_new), np.empty(k_new, np.int64), np.empty(k_new)
+    fin = np.empty((1, 1))
+    (tx, ty, trad, tdata, vmax, amax, sense, cmp, succ_ptr, succ_idx, deadline, weight, trapezoid) = consts
+    (now0, posx0, posy0, osen0, ocmp0, ready0, ready_at0, preds_left0, n_left0, fmax0, finish0, pool0,
+     ht0, hm0, hj0, hd0, hc0) = state  # fmt: skip
+    row_ptr, row_j, row_x = rows
+    run_batch(
+        tx, ty, trad, tdata, vmax, amax, sense, cmp, succ_ptr, succ_idx, deadline, weight, trapezoid,
+        now0, posx0, posy0, osen0, ocmp0, ready0, ready_at0, preds_left0, n_left0, fmax0, finish0, pool0,
+        ht0, hm0, hj0, hd0, hc0,
+        assign, row_of, row_ptr, row_j, row_x, rate_rows, rate_idx, ms, ns, ws, fin, False,
+    )  # fmt: skip
+    out = np.empty((k_new, 2))
+    for q in range(k_new):
+        out[q, 0] = -(w0 * ns[q] - w1 * ms[q])  # -objective: the batch result's products and difference
+        out[q, 1] = ms[q]
+    return out
+
+
+@njit(cache=True)
 def _evaluate(cands, nc, st, sr, n_seen):
     """Simulate the candidates ``cands[:nc]`` not seen yet (one :func:`run_batch` call) and record them in
     order as :meth:`_LocalSearch._values` does. ``st``: the job (constants, state, split rows, rate table,
@@ -60,7 +98,7 @@ def _evaluate(cands, nc, st, sr, n_seen):
     codes and each one's evaluation index; the assignments and values in evaluation order; ``best_v`` /
     ``best_k`` / ``has``: the first least value per ``(m, i)`` and its assignment's index). Returns the new
     count of seen assignments."""
-    consts, state, rows, dense, rate_rows, pend, n, w0, w1 = st
+    pend, n = st[5], st[6]
     seen, seen_a, seen_v, best_v, best_k, has = sr
     m_tasks = cands.shape[1]
     new = np.empty(nc, np.int64)
@@ -77,33 +115,11 @@ def _evaluate(cands, nc, st, sr, n_seen):
     if k_new == 0:
         return n_seen
     assign = np.empty((k_new, m_tasks), np.int64)
-    row_of = np.empty((k_new, m_tasks), np.int64)
-    rate_idx = np.empty((k_new, n), np.int64)
     for q in range(k_new):
-        a = cands[new[q]]
-        masks = np.zeros(n, np.int64)
-        for b in range(pend.shape[0]):
-            masks[a[pend[b]]] |= np.int64(1) << b
-        for t in range(m_tasks):
-            assign[q, t] = a[t]
-            row_of[q, t] = t * n + a[t]
-        for i in range(n):
-            rate_idx[q, i] = dense[i, masks[i]]
-    ms, ns, ws = np.empty(k_new), np.empty(k_new, np.int64), np.empty(k_new)
-    fin = np.empty((1, 1))
-    (tx, ty, trad, tdata, vmax, amax, sense, cmp, succ_ptr, succ_idx, deadline, weight, trapezoid) = consts
-    (now0, posx0, posy0, osen0, ocmp0, ready0, ready_at0, preds_left0, n_left0, fmax0, finish0, pool0,
-     ht0, hm0, hj0, hd0, hc0) = state  # fmt: skip
-    row_ptr, row_j, row_x = rows
-    run_batch(
-        tx, ty, trad, tdata, vmax, amax, sense, cmp, succ_ptr, succ_idx, deadline, weight, trapezoid,
-        now0, posx0, posy0, osen0, ocmp0, ready0, ready_at0, preds_left0, n_left0, fmax0, finish0, pool0,
-        ht0, hm0, hj0, hd0, hc0,
-        assign, row_of, row_ptr, row_j, row_x, rate_rows, rate_idx, ms, ns, ws, fin, False,
-    )  # fmt: skip
+        assign[q, :] = cands[new[q]]
+    vals = score_kernel(st, assign)
     for q in range(k_new):
-        v0 = -(w0 * ns[q] - w1 * ms[q])  # -objective: the batch result's products and difference
-        v1 = ms[q]
+        v0, v1 = vals[q, 0], vals[q, 1]
         idx = n_seen
         seen_a[idx] = assign[q]
         seen_v[idx, 0], seen_v[idx, 1] = v0, v1

@@ -432,14 +432,11 @@ def local_assignment_values(
 KERNEL_ROWS = 512  # local search: the compiled loop up to this many transmitter rate rows (N 2^P)
 
 
-def _kernel_search(
-    job: _OracleJob, scorer: _Scorer, starts: list[tuple[int, ...]], max_sweeps: int, refine: int
-) -> tuple[list[int], np.ndarray, int] | None:
-    """:func:`local_assignment_values`'s unbudgeted search by the compiled loop, or ``None`` where it does
-    not apply (the Python evaluator, estimated rates or another allocator, more than :data:`KERNEL_ROWS`
-    rate rows): every rate row computed first, then one kernel call."""
-    from dualgraph.baselines.local_kernel import evaluation_bound, local_search_kernel
-
+def kernel_job(job: _OracleJob, scorer: _Scorer) -> tuple | None:
+    """The arguments of the compiled searches (:mod:`dualgraph.baselines.local_kernel`) for one search state:
+    ``(consts, state, rows, dense, rate_rows, pend, n, w0, w1)`` with every rate row of the dense
+    ``(transmitter, mask)`` table computed first, or ``None`` where they do not apply (the Python evaluator,
+    estimated rates or another allocator, more than :data:`KERNEL_ROWS` rate rows)."""
     n, p = job.scenario.n_uavs, len(job.pending)
     if scorer.evaluator != "batch" or scorer.est is not None or job.allocator != "kkt":
         return None
@@ -451,9 +448,22 @@ def _kernel_search(
     dense, matrix = table
     ev = scorer.batch
     consts = (*ev.consts.args(), ev.flight_model == "trapezoid")
-    cap = evaluation_bound(len(starts), p, n, max_sweeps, refine)
     pend = np.asarray(job.pending, dtype=np.int64)
-    kjob = (consts, ev.state, scorer.table.arrays, dense, np.ascontiguousarray(matrix), pend, n, *scorer.w)
+    return (consts, ev.state, scorer.table.arrays, dense, np.ascontiguousarray(matrix), pend, n, *scorer.w)
+
+
+def _kernel_search(
+    job: _OracleJob, scorer: _Scorer, starts: list[tuple[int, ...]], max_sweeps: int, refine: int
+) -> tuple[list[int], np.ndarray, int] | None:
+    """:func:`local_assignment_values`'s unbudgeted search by the compiled loop, or ``None`` where it does
+    not apply (:func:`kernel_job`): every rate row computed first, then one kernel call."""
+    from dualgraph.baselines.local_kernel import evaluation_bound, local_search_kernel
+
+    kjob = kernel_job(job, scorer)
+    if kjob is None:
+        return None
+    n, p = job.scenario.n_uavs, len(job.pending)
+    cap = evaluation_bound(len(starts), p, n, max_sweeps, refine)
     start = np.asarray(starts, dtype=np.int64).reshape(len(starts), job.scenario.n_tasks)
     best, q, count = local_search_kernel(kjob, start, max_sweeps, refine, cap)
     return best.tolist(), q, int(count)

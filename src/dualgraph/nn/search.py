@@ -38,9 +38,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from numba import njit
 
 from dualgraph.baselines.base import _decision
-from dualgraph.baselines.oracle import STRONG_RULE, SearchBudget, _job, _Scorer
+from dualgraph.baselines.local_kernel import score_kernel
+from dualgraph.baselines.oracle import STRONG_RULE, SearchBudget, _job, _Scorer, kernel_job
 from dualgraph.baselines.rules import DecisionRule
 from dualgraph.env.observation import build_observation, obs_static
 from dualgraph.nn.dense import dense_assign
@@ -82,6 +84,45 @@ def k_best_assignments(logp: np.ndarray) -> Iterator[tuple[tuple[int, ...], floa
                 child = ranks[:a] + (r + 1,) + ranks[a + 1 :]
                 row = srt_l[a]
                 heapq.heappush(heap, (neg + (row[r] - row[r + 1]), child, a))
+
+
+@njit(cache=True)
+def _k_best_kernel(order, srt, neg0, k):  # pragma: no cover - compiled
+    """:func:`k_best_assignments`'s first ``k`` choices ``[k', P]`` (k' <= k), compiled: the same best-first
+    search with each rank vector as one integer (position 0 the most significant digit, base N: integer
+    order = tuple order), so the same heap keys, the same float sums and the same pop order."""
+    p, n = srt.shape
+    weight = np.ones(p, np.int64)  # weight[a] = N^(P - 1 - a)
+    for a in range(p - 2, -1, -1):
+        weight[a] = weight[a + 1] * n
+    out = np.empty((k, p), np.int64)
+    heap = [(neg0, np.int64(0), np.int64(0))]
+    got = 0
+    while len(heap) > 0 and got < k:
+        neg, code, last = heapq.heappop(heap)
+        for a in range(p):
+            out[got, a] = order[a, (code // weight[a]) % n]
+        got += 1
+        for a in range(last, p):
+            r = (code // weight[a]) % n
+            if r + 1 < n:
+                heapq.heappush(heap, (neg + (srt[a, r] - srt[a, r + 1]), code + weight[a], np.int64(a)))
+    return out[:got]
+
+
+def k_best_choices(logp: np.ndarray, k: int) -> np.ndarray:
+    """The first ``k`` choices ``[k', P]`` of :func:`k_best_assignments` (the same ones in the same order): by
+    :func:`_k_best_kernel` where every rank vector fits one integer (``N^P < 2^62``), else by the
+    generator."""
+    p = len(logp)
+    n = logp.shape[1] if p else 1
+    if p == 0 or n**p >= 2**62:
+        first = [c for c, _ in _take(k_best_assignments(logp), k)]
+        return np.asarray(first, dtype=np.int64).reshape(len(first), p)
+    order = np.argsort(-logp, axis=1, kind="stable")
+    srt = np.ascontiguousarray(np.take_along_axis(logp, order, axis=1), dtype=np.float64)
+    neg0 = -float(srt[:, 0].sum())  # the generator's first key, the same numpy sum
+    return _k_best_kernel(np.ascontiguousarray(order, dtype=np.int64), srt, neg0, k)
 
 
 @dataclass
@@ -194,6 +235,7 @@ def learned_search(  # noqa: C901
     traced: bool = False,
     combine: bool = True,
     dense: bool = False,
+    compiled: bool = True,
 ) -> SearchResult:
     """The learned search of the module docstring: one decision from ``timeline`` (``None``: t = 0).
 
@@ -220,6 +262,10 @@ def learned_search(  # noqa: C901
             trace; only with ``own=False``).
         dense: the assignment logits by the compiled :class:`~dualgraph.nn.dense.DenseAssign` (faster
             still, no torch call; only with ``own=False``; the same logits to float32 rounding).
+        compiled: score the assignments of a small pending set (every transmitter rate row in a table of
+            :data:`~dualgraph.baselines.oracle.KERNEL_ROWS` rows, computed first) by the compiled
+            :func:`~dualgraph.baselines.local_kernel.score_kernel` (default; the same numbers, so the same
+            search, tested); ``False``: always the batch evaluator's Python path (the reference).
 
     Returns:
         a :class:`SearchResult`.
@@ -232,13 +278,15 @@ def learned_search(  # noqa: C901
     if order not in ("policy", "random"):
         raise ValueError(f"order: must be 'policy' or 'random', got {order!r}")
     budget = SearchBudget(max_evals, max_ms)
-    logp, own_dec, _ = policy_prior(policy, scenario, timeline, own=own, traced=traced, dense=dense)
-    job = _job(scenario, timeline, rule, w_success, w_time)
+    tl = timeline if timeline is not None else Timeline(scenario)  # one t = 0 state for both (read only)
+    logp, own_dec, _ = policy_prior(policy, scenario, tl, own=own, traced=traced, dense=dense)
+    job = _job(scenario, tl, rule, w_success, w_time)
     pend = list(job.pending)
     n = scenario.n_uavs
     if width is None:
         width = min(64, max(8, len(pend) * (n - 1) // 16))
     scorer = _Scorer(job)
+    kjob = kernel_job(job, scorer) if compiled else None
     seen: dict[tuple[int, ...], Key] = {}
     trace: list[tuple[int, float, float]] = []
     best: list = [None, None]  # [assignment, key]
@@ -253,7 +301,11 @@ def learned_search(  # noqa: C901
             idx = None
             if base is not None and scorer.est is None and len(pend) > MASK_TASKS:
                 idx = scorer.move_indices(base, arr)
-            negobj, span = scorer.scores(arr, idx)
+            if kjob is not None:
+                vals = score_kernel(kjob, arr)
+                negobj, span = vals[:, 0], vals[:, 1]
+            else:
+                negobj, span = scorer.scores(arr, idx)
             for j, (a, v) in enumerate(zip(new[:k], zip(negobj.tolist(), span.tolist()), strict=True)):
                 seen[a] = v
                 if best[1] is None or v < best[1]:
@@ -278,7 +330,12 @@ def learned_search(  # noqa: C901
             a[m] = int(i)
         return tuple(a)
 
-    firsts = [full(c) for c, _ in _take(k_best_assignments(logp[pend]), starts)]
+    left = budget.left()  # no more starts than the budget can score (the same ones are scored)
+    n_starts = starts if left is None else max(1, min(starts, left))
+    choice = k_best_choices(logp[pend], n_starts)
+    full_k = np.tile(np.asarray(fixed, dtype=np.int64), (len(choice), 1))
+    full_k[:, pend] = choice
+    firsts = [tuple(a) for a in full_k.tolist()]
     if samples and pend:
         from dualgraph.nn.heads import sample_categorical
 
