@@ -8,7 +8,8 @@ held fixed (rates from ``allocate``, :func:`dualgraph.physics.timeline.simulate`
 caches) so that the load of a shared machine affects all of them alike. Decision time: wall seconds of one
 ``decide`` and the process's CPU seconds over it (on a loaded machine the wall time is mostly waiting for a
 core; the CPU time is the work), warm: numba kernels compiled and the policy's trace built on a warm-up
-scenario first.
+scenario first; Python's cyclic garbage collector is paused during each call and runs between calls, so a
+collection that earlier allocations trigger is not charged to whichever method happens to run then.
 
 Gap: ``(makespan - reference makespan) / reference makespan`` where the reference is, at 5 x 1..6, the
 strong oracle (every assignment under every candidate link and the aware split) and, at the larger sizes,
@@ -30,6 +31,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
+import gc  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
@@ -138,9 +140,11 @@ def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search,
             sc = scenario_for_seed(seed, n, m_tasks, complexity)
             if hasattr(meth, "reset"):
                 meth.reset(seed)
+            gc.disable()  # the collector runs between calls, not inside one (module docstring)
             t0, c0 = time.perf_counter(), time.process_time()
             dec = meth.decide(sc)
             dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+            gc.enable()
             obj, span, succ = score(sc, dec)
             evals = meth.last.evals if isinstance(meth, Learned) else ""
             res.append(dict(method=name, budget=budget, objective=obj, makespan=span, n_success=succ,
