@@ -215,65 +215,14 @@ def table(summary) -> str:
     return "\n".join(lines) + "\n"
 
 
-LABELS = {
-    "greedy": "Greedy", "heft": "HEFT", "heft_all": "HEFT (all links)", "local_search": "local_search",
-    "policy_k1": "policy K = 1", "policy_k16_sim": "policy K = 16 (simulator)",
-    "policy_search_local": "policy + local search (search_local)", "learned": "learned search",
-    "policy_search": "plan=search (learned, own X)", "learned_random_order": "learned, random move order",
-    "learned_single_move": "learned, one move per batch", "learned_traced": "learned search (traced forward)",
-    "policy_k1_sizes": "policy K = 1 (trained across sizes)",
-    "learned_sizes": "learned search (prior trained across sizes)",
-}  # fmt: skip
-
-
-COLORS = {
-    "local_search": "#2ca02c", "learned": "#d62728", "policy_search": "#f4a6a6", "heft_all": "#8c564b",
-    "learned_random_order": "#7f7f7f", "learned_single_move": "#ff7f0e", "policy_search_local": "#bcbd22",
-    "policy_k1": "#9467bd", "policy_k16_sim": "#1f77b4", "learned_traced": "#e377c2",
-    "policy_k1_sizes": "#17becf", "learned_sizes": "#800000",
-}  # fmt: skip  # the two searches in green / red; the rest from the shared style
-
-
 def plot(summary_csv: Path, figures: Path) -> list[Path]:
-    """Gap vs mean CPU time per decision, one panel per size group; budgets joined by lines."""
-    import matplotlib
+    """``figures/quality_time.png`` / ``.pdf`` from a summary (:func:`dualgraph.experiments.plotting.
+    fig_quality_time`, also ``make figures`` and ``notebooks/quality_time.ipynb``)."""
+    from dualgraph.experiments.plotting import fig_quality_time, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from dualgraph.experiments.plot_style import _color
-    from dualgraph.experiments.plotting import save
-
-    with open(summary_csv) as fh:
-        rows = list(csv.DictReader(fh))
-    groups = list(dict.fromkeys(r["group"] for r in rows))
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.0), squeeze=False)
-    for ax, group in zip(axes[0], groups, strict=True):
-        sel = [r for r in rows if r["group"] == group and r["method"] in LABELS]
-        for method in dict.fromkeys(r["method"] for r in sel):
-            pts = sorted(
-                (float(r["cpu_ms"]), float(r["gap_pct"]), float(r["gap_ci"]))
-                for r in sel
-                if r["method"] == method
-                and (r["budget"] != "default" or method not in ("learned", "local_search", "learned_sizes"))
-            )
-            default = [r for r in sel if r["method"] == method and r["budget"] == "default"]
-            color = COLORS.get(method) or _color(LABELS[method])
-            xs, ys, es = zip(*pts) if pts else ((), (), ())
-            ax.errorbar(
-                xs, ys, yerr=es, marker="o", ms=4, lw=1.2, capsize=2, color=color, label=LABELS[method]
-            )
-            for r in default if method in ("learned", "local_search", "learned_sizes") else ():
-                ax.plot(float(r["cpu_ms"]), float(r["gap_pct"]), marker="*", ms=11, color=color, ls="none")
-        ref = "strong oracle" if group.startswith("5x") else "best known"
-        ax.set_xscale("log")
-        ax.set_xlabel("mean CPU time per decision (ms, log)")
-        ax.set_ylabel(f"makespan gap to the {ref} (%)")
-        ax.set_title(f"N x M = {group}")
-        ax.grid(alpha=0.3)
-    h, lab = axes[0][0].get_legend_handles_labels()
-    fig.legend(h, lab, loc="lower center", ncol=4, frameon=False, fontsize=8)
-    fig.tight_layout(rect=(0, 0.14, 1, 1))
+    fig = fig_quality_time(summary_csv.parent)
+    if fig is None:
+        raise FileNotFoundError(f"--out: no summary.csv in {summary_csv.parent}")
     return save(fig, figures, "quality_time")
 
 

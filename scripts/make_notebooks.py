@@ -56,6 +56,22 @@ if not (EXP / "summary.csv").exists():
 summary = read_csv(EXP / "summary.csv")
 print(EXP)"""
 
+SETUP_QUALITY = """\
+%matplotlib inline
+import os
+from pathlib import Path
+
+from IPython.display import Markdown, display
+
+from dualgraph.experiments import plotting
+
+# Results: $DUALGRAPH_RESULTS/quality_time when it holds a run, else the committed results/quality_time.
+EXP = Path(os.environ.get("DUALGRAPH_RESULTS", "results")) / "quality_time"
+if not (EXP / "summary.csv").exists():
+    EXP = next(p for p in (Path("results/quality_time"), Path("../results/quality_time"))
+               if (p / "summary.csv").exists())
+print(EXP)"""
+
 GROUPS = {
     "reward_convergence": {
         "title": "Reward convergence (Fig. figRewardConvergence)",
@@ -145,6 +161,24 @@ GROUPS = {
             "display(Markdown(markdown_table(summary)))",
         ],
     },
+    "quality_time": {
+        "title": "Quality vs decision time (beyond the paper)",
+        "text": "Makespan gap against mean CPU time per decision, one decision at t = 0 on held-out "
+        "scenarios: at 5 x 1..6 to the strong oracle, above to the best known solution. Each anytime search "
+        "(local_search, the learned search with either prior) is a line over its simulation budgets, its "
+        "unbudgeted search a star; then the paired comparisons behind the targets and every row.",
+        "command": "python scripts/bench_quality_time.py --groups 5x1-6:60,10x20:12,20x50:30,50x100:3 "
+        "--out results/quality_time",
+        "where": "docs/benchmarks.md",
+        "setup": SETUP_QUALITY,
+        "cells": [
+            "display(plotting.fig_quality_time(EXP))",
+            "targets = EXP / 'targets.txt'\n"
+            "if targets.exists():\n"
+            "    display(Markdown('```\\n' + targets.read_text() + '```'))",
+            "display(Markdown((EXP / 'table.md').read_text()))",
+        ],
+    },
 }
 
 
@@ -153,7 +187,7 @@ def build(name: str, spec: dict) -> nbformat.NotebookNode:
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}
     cmd = spec.get("command", f"python scripts/benchmark.py -m experiment={name} hydra/launcher=joblib")
-    where = "docs/application.md" if "command" in spec else "see docs/experiments.md"
+    where = spec.get("where", "docs/application.md") if "command" in spec else "see docs/experiments.md"
     head = f"# {spec['title']}\n\n{spec['text']}\n\nResults come from `{cmd}` ({where});"
     head += " this notebook only reads them. Re-run and save every notebook with `make notebooks`; the"
     head += " figures alone (`figures/`) with `make figures`."

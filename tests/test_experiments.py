@@ -256,6 +256,8 @@ def test_plot_writes_png_and_pdf(results, tmp_path):
     shutil.copytree(results, res)
     (res / "sim3d").mkdir()  # the 3-D experiment writes its own summary (scripts/sim3d.py): the committed one
     shutil.copy(ROOT / "results" / "sim3d" / "summary.csv", res / "sim3d" / "summary.csv")
+    (res / "quality_time").mkdir()  # so does the quality-time benchmark: the committed one
+    shutil.copy(ROOT / "results" / "quality_time" / "summary.csv", res / "quality_time" / "summary.csv")
     cmd = [
         sys.executable,
         str(ROOT / "scripts" / "plot.py"),
@@ -307,7 +309,7 @@ def test_notebooks_execute(results, monkeypatch):
     mg.merge_experiment(results / "task_graphs")
     monkeypatch.setenv("DUALGRAPH_RESULTS", str(results))
     paths = sorted((ROOT / "notebooks").glob("*.ipynb"))
-    assert {p.stem for p in paths} == set(EXPERIMENTS)
+    assert {p.stem for p in paths} == set(EXPERIMENTS) | {"quality_time"}  # plus a benchmark's notebook
 
     def run(path: Path) -> None:
         nb = nbformat.read(path, as_version=4)

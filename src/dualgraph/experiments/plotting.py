@@ -14,6 +14,7 @@ knows); every method keeps its colour, marker and line style
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import textwrap
@@ -25,6 +26,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import NullFormatter
 
 from dualgraph.evaluation import mean_ci, paired
 from dualgraph.experiments.merging import merge_experiment
@@ -619,6 +621,81 @@ def fig_sim3d(exp_dir: str | Path) -> Figure | None:
     return sim3d_figure(rows) if rows else None
 
 
+QUALITY_LABELS = {
+    "greedy": "Greedy", "heft": "HEFT", "heft_all": "HEFT (all links)", "local_search": "local_search",
+    "policy_k1": "policy K = 1", "policy_k16_sim": "policy K = 16 (simulator)",
+    "policy_search_local": "policy + local search (search_local)", "learned": "learned search",
+    "policy_search": "plan=search (learned, own X)", "learned_random_order": "learned, random move order",
+    "learned_single_move": "learned, one move per batch", "learned_traced": "learned search (traced forward)",
+    "policy_k1_sizes": "policy K = 1 (trained across sizes)",
+    "learned_sizes": "learned search (prior trained across sizes)",
+}  # fmt: skip
+"""Method name of ``scripts/bench_quality_time.py`` → legend label (methods not listed are not drawn)."""
+
+QUALITY_COLORS = {
+    "local_search": "#2ca02c", "learned": "#d62728", "policy_search": "#f4a6a6", "heft_all": "#8c564b",
+    "learned_random_order": "#7f7f7f", "learned_single_move": "#ff7f0e", "policy_search_local": "#bcbd22",
+    "policy_k1": "#9467bd", "policy_k16_sim": "#1f77b4", "learned_traced": "#e377c2",
+    "policy_k1_sizes": "#17becf", "learned_sizes": "#800000", "greedy": "#bcbd8d", "heft": "#393b79",
+}  # fmt: skip  # the searches in green / reds
+_ANYTIME = ("learned", "local_search", "learned_sizes")  # budget curves; the unbudgeted search a star
+
+
+def quality_time_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
+    """Makespan gap against mean CPU time per decision, one panel per size group, from the rows of
+    ``results/quality_time/summary.csv`` (``scripts/bench_quality_time.py``): each anytime search's budgets
+    joined by a line (its unbudgeted search a star), every other method one point; bars: 95 % CI of the
+    gap."""
+    groups = list(dict.fromkeys(str(r["group"]) for r in rows))
+    cols = min(len(groups), 2)
+    nrows = math.ceil(len(groups) / cols)
+    fig = Figure(figsize=(5.6 * cols, 4.2 * nrows + 1.0))
+    axes = np.atleast_1d(fig.subplots(nrows, cols, squeeze=False).ravel())
+    for ax, group in zip(axes, groups, strict=False):
+        sel = [r for r in rows if str(r["group"]) == group and r["method"] in QUALITY_LABELS]
+        for method in dict.fromkeys(r["method"] for r in sel):
+            mine = [r for r in sel if r["method"] == method]
+            pts = sorted(
+                (float(r["cpu_ms"]), float(r["gap_pct"]), float(r["gap_ci"]))
+                for r in mine
+                if str(r["budget"]) != "default" or method not in _ANYTIME
+            )
+            color = QUALITY_COLORS.get(method) or _color(QUALITY_LABELS[method])
+            if pts:
+                xs, ys, es = zip(*pts, strict=True)
+                ax.errorbar(
+                    xs, ys, yerr=es, marker="o", ms=4, lw=1.2, capsize=2, color=color,
+                    label=QUALITY_LABELS[method],
+                )  # fmt: skip
+            for r in mine if method in _ANYTIME else ():
+                if str(r["budget"]) == "default":
+                    ax.plot(
+                        float(r["cpu_ms"]), float(r["gap_pct"]), marker="*", ms=11, color=color, ls="none"
+                    )
+        ref = "strong oracle" if group.startswith("5x") else "best known"
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())  # decade labels only (the minor ones overlap)
+        ax.set_xlabel("mean CPU time per decision (ms, log)")
+        ax.set_ylabel(f"makespan gap to the {ref} (%)")
+        ax.set_title(f"N x M = {group}")
+        ax.grid(alpha=0.3)
+    for ax in axes[len(groups) :]:
+        ax.set_visible(False)
+    h, lab = axes[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=4, frameon=False, fontsize=8)
+    fig.tight_layout(rect=(0, 1.0 / (4.2 * nrows + 1.0), 1, 1))
+    return fig
+
+
+def fig_quality_time(exp_dir: str | Path) -> Figure | None:
+    """The quality-time figure (:func:`quality_time_figure`) of ``exp_dir/summary.csv``; None when missing."""
+    path = Path(exp_dir) / "summary.csv"
+    if not path.exists():
+        return None
+    with open(path, newline="", encoding="utf-8") as fh:
+        return quality_time_figure(list(csv.DictReader(fh)))
+
+
 FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
     "reward_convergence": ("reward_convergence", fig_reward_convergence),
     "completion": ("completion", fig_completion),
@@ -632,12 +709,14 @@ FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
     "task_graph_stats": ("task_graphs", fig_task_graph_stats),
     "generalisation": ("generalisation", fig_generalisation),
     "sim3d_makespan": ("sim3d", fig_sim3d),
+    "quality_time": ("quality_time", fig_quality_time),
 }
 """Figure file name → (experiment directory, figure function)."""
 
 
-UNMERGED = {"sim3d"}
-"""Experiments whose summary is written by their own script (``scripts/sim3d.py``), not merged from jobs."""
+UNMERGED = {"sim3d", "quality_time"}
+"""Experiments whose summary is written by their own script (``scripts/sim3d.py``,
+``scripts/bench_quality_time.py``), not merged from jobs."""
 
 
 def save(fig: Figure, figures_dir: str | Path, name: str, dpi: int = 150) -> list[Path]:

@@ -26,6 +26,14 @@ the result is the best scored assignment (under the reference rule) unless the p
 better (objective, then makespan; ties to the policy's decision), and both are among the scored ones. The
 order of everything is deterministic (ties broken by task then UAV index); ``samples`` > 0 adds that many
 sampled assignments (seeded generator) to the starts.
+
+Speed (the same search, tested): the starts are enumerated by a compiled best-first search
+(:func:`k_best_choices`, about 7x the generator at 64 starts of 6 x 5) and never more than the budget can
+score; for a small pending set (every transmitter rate row in a table of
+:data:`~dualgraph.baselines.oracle.KERNEL_ROWS` rows) every rate row is computed first and the candidates are
+simulated by the compiled :func:`~dualgraph.baselines.local_kernel.score_kernel`. Which policy guides it is
+the caller's choice: at N > 5 the one trained across sizes (``checkpoints/sizes.pt``) ranks the moves better
+than the shipped one (docs/results.md, "Quality and decision time").
 """
 
 from __future__ import annotations
