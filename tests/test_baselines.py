@@ -28,6 +28,7 @@ from dualgraph.baselines.rules import (
     resource_scores,
     scored_topology,
     split_row,
+    split_rows,
 )
 from dualgraph.physics.allocation import allocate
 from dualgraph.physics.decision import Decision, mean_split_decision
@@ -151,6 +152,27 @@ def test_split_rules_sum_to_one_within_computing_set():
                     assert {j for j, _ in row} <= set(computing_set(i, nb))
                     if rule in ("mean", "aware"):
                         assert len(row) == len(computing_set(i, nb))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_split_rows_are_split_row_number_for_number(seed):
+    """The whole table at once (:func:`split_rows`, used by the rule tables and HEFT's options) equals
+    :func:`split_row` of every (m, i) bit for bit, computing sets of 1 to 24 UAVs (numpy's sum changes its
+    order at 8 terms), missing or slow links included; HEFT's options are the rule tables' rows."""
+    rng = np.random.default_rng([29, seed])
+    n, m = (1, 2, 5, 9, 12, 24, 17, 3)[seed], int(rng.integers(1, 30))
+    sc = generate_scenario(rng, n, m, float(rng.uniform(0.0, 1.0)))
+    for topo_rule in ("all", "scored"):
+        topo = make_topology(sc, topo_rule)
+        nb, est = neighbours(n, topo), estimate_rates(sc, topo)
+        if seed % 2 and est:
+            est.pop(next(iter(est)))  # a link without an estimate: infinitely slow
+        for rule in ("aware", "mean", "local"):
+            want = [[split_row(sc, rule, k, i, nb, est) for i in range(n)] for k in range(m)]
+            assert split_rows(sc, rule, nb, est) == want
+        opts = HEFT(topology=topo_rule).options(sc)[1]
+        tables = [DecisionRule(topo_rule, r).table(sc)[1] for r in ("local", "mean", "aware")]
+        assert opts == [[(i, t[k][i]) for i in range(n) for t in tables] for k in range(m)]
 
 
 def test_aware_split_equalises_idle_block_times():

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dualgraph.baselines.base import Progress, make_partial
 from dualgraph.baselines.method import Method
 from dualgraph.baselines.rules import (
+    DecisionRule,
     Pairs,
     Row,
     estimate_rates,
@@ -54,13 +55,24 @@ class HEFT(Method):
             rank[m] = float(w_bar[m]) + max((rank[s] for s in scenario.succs[m] if s in keep), default=0.0)
         return rank
 
+    def _rule(self, split: str) -> DecisionRule:
+        return DecisionRule(self.topology, split)
+
     def options(self, scenario: Scenario) -> tuple[Pairs, list[list[tuple[int, Row]]]]:
         """The topology and, per task, the candidates ``(UAV, split row)`` in (UAV, split rule) order: ties
         in (F_m, makespan) go to the lower (i, k). They depend on the scenario only (the split rows on the
         topology and the rate estimate), so they are kept per scenario (:meth:`Scenario.memo`)."""
 
         def build(sc: Scenario) -> tuple[Pairs, list[list[tuple[int, Row]]]]:
-            topo = make_topology(sc, self.topology)
+            if self.topology in ("all", "scored") and set(self.splits) <= {"local", "mean", "aware"}:
+                # the rule tables (memoised per scenario, shared with the searches that score the same rule)
+                tables = [sc.memo(("rule_table", r), r.table) for r in map(self._rule, self.splits)]
+                topo = tables[0][0] if tables else make_topology(sc, self.topology)
+                rows = [
+                    [(i, t[1][m][i]) for i in range(sc.n_uavs) for t in tables] for m in range(sc.n_tasks)
+                ]
+                return topo, rows
+            topo = make_topology(sc, self.topology)  # other rules: each row by split_row (its errors)
             nb = neighbours(sc.n_uavs, topo)
             est = estimate_rates(sc, topo)
             rows = [

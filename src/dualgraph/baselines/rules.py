@@ -193,6 +193,33 @@ def split_row(
     return tuple((j, float(v)) for j, v in zip(c, x, strict=True) if v > 0)
 
 
+def split_rows(
+    scenario: Scenario, rule: str, nb: list[list[int]], rates: dict[tuple[int, int], float] | None = None
+) -> list[list[Row]]:
+    """:func:`split_row` of every (task m, sensing UAV i) of a deterministic ``rule`` (``local``, ``mean``,
+    ``aware``): ``rows[m][i]``, the same rows number for number. ``aware`` takes each UAV's computing set once
+    and every task's speeds as one array operation (the same products, quotients and sums in the same order:
+    the first normalisation a sequential sum, as Python's ``sum``, the second numpy's)."""
+    n, m_tasks = scenario.n_uavs, scenario.n_tasks
+    if rule != "aware":
+        return [[split_row(scenario, rule, m, i, nb, rates) for i in range(n)] for m in range(m_tasks)]
+    ua = scenario.uav_array
+    cyc = np.asarray([t.cycles_per_bit for t in scenario.tasks], dtype=float)[:, None]  # [M, 1]
+    rates = rates or {}
+    out: list[list[Row]] = [[() for _ in range(n)] for _ in range(m_tasks)]
+    for i in range(n):
+        c = computing_set(i, nb)
+        tx = np.asarray(
+            [0.0 if j == i else (1.0 / rates[(i, j)] if rates.get((i, j), 0.0) > 0 else np.inf) for j in c]
+        )
+        speed = 1.0 / (tx[None, :] + ua[c, UavCol.KAPPA][None, :] * cyc / ua[c, UavCol.CPU_FREQ][None, :])
+        x = speed / np.add.accumulate(speed, axis=1)[:, -1:]  # [M, |C|]; the running sum: Python's order
+        x = x / x.sum(axis=1, keepdims=True)
+        for m, row in enumerate(x.tolist()):
+            out[m][i] = tuple((j, v) for j, v in zip(c, row, strict=True) if v > 0)
+    return out
+
+
 @dataclass(frozen=True)
 class DecisionRule:
     """A fixed (A, X) rule: the decision for an assignment Y is ``build(scenario, assign)``.
@@ -215,11 +242,7 @@ class DecisionRule:
         topo = make_topology(scenario, self.topology)
         nb = neighbours(scenario.n_uavs, topo)
         rates = estimate_rates(scenario, topo) if self.split == "aware" else None
-        rows = [
-            [split_row(scenario, self.split, m, i, nb, rates) for i in range(scenario.n_uavs)]
-            for m in range(scenario.n_tasks)
-        ]
-        return topo, rows
+        return topo, split_rows(scenario, self.split, nb, rates)
 
     def build(self, scenario: Scenario, assign) -> Decision:
         topo, rows = self.table(scenario)
