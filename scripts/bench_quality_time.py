@@ -132,6 +132,8 @@ def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search,
     for _, _, m in meths:
         m.decide(warm)
         m.decide(scenario_for_seed(seed0 - 1, n, ms[-1], complexity))
+        for mm in ms[:-1]:  # every M once: a kernel may compile a specialisation for a size (e.g. M = 1)
+            m.decide(scenario_for_seed(seed0 - 1, n, mm, complexity))
     for k in range(count):
         seed, m_tasks = seed0 + k, ms[k % len(ms)]
         res = []
