@@ -15,6 +15,7 @@ from dualgraph import generate_scenario
 from dualgraph.baselines.oracle import (
     STRONG_RULE,
     LocalSearch,
+    Oracle,
     SearchBudget,
     local_assignment_values,
 )
@@ -219,6 +220,35 @@ def test_compiled_scoring_gives_the_python_search(shipped, seed, monkeypatch):
         assert a.from_policy == b.from_policy and [t[::2] for t in a.trace] == [t[::2] for t in b.trace]
     pending = len(Timeline(sc).unstarted) if tl is None else len(tl.unstarted)
     assert bool(calls) == (pending > 0 and (n << pending) <= 512)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_search_covering_every_assignment_is_the_oracle_without_a_forward_pass(shipped, seed, monkeypatch):
+    """When the starts are every assignment and the budget scores them all (``own=False``), no forward pass
+    runs and the decision is the exhaustive oracle's under the same rule (its order, its ties); with the
+    policy's own decision asked for, or a budget below N^P, the prior is used."""
+    rng = np.random.default_rng([31, seed])
+    n, m = int(rng.integers(1, 6)), int(rng.integers(1, 3))
+    sc = sc_of(400 + seed, n, m)
+    tl = _mid_state(sc, rng, "constant", 1) if seed % 2 else None
+    calls = []
+    real = search_mod.policy_prior
+
+    def counted(*a, **kw):
+        calls.append(1)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(search_mod, "policy_prior", counted)
+    p = len(Timeline(sc).unstarted) if tl is None else len(tl.unstarted)
+    for budget in (None, max(n**p, 1)):
+        r = learned_search(shipped, sc, tl, max_evals=budget, own=False)
+        assert not calls and r.evals == n**p
+        assert r.decision == Oracle(STRONG_RULE).decide(sc, tl)
+    learned_search(shipped, sc, tl, own=True)
+    assert len(calls) == 1
+    if n**p > 1:
+        learned_search(shipped, sc, tl, max_evals=n**p - 1, own=False)
+        assert len(calls) == 2
 
 
 def test_compiled_scoring_is_not_used_for_large_pending_sets(shipped, monkeypatch):

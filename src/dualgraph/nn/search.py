@@ -19,6 +19,12 @@ One forward pass of the policy gives, per pending task m and UAV i, the assignme
    one per task: each prefix is one more simulation) and the best of all is taken (``combine``).
 4. **Restarts**: the next best start not yet descended, up to ``descents`` (2) descents.
 
+When the starts would be every assignment of the pending tasks and the budget scores them all (``N^P <=
+starts`` and ``<= max_evals``, no time limit, ``own=False``, no samples), the forward pass is skipped: the
+same simulations, in the oracle's order (the exhaustive search under ``rule``; among assignments of equal
+objective and makespan the first in that order is returned, where the policy's order would return its most
+probable).
+
 It is anytime (:class:`~dualgraph.baselines.oracle.SearchBudget`): ``max_evals`` caps the simulations
 (every one counts, the policy decision's included), ``max_ms`` the wall time from the call (the forward
 pass included); it stops at the budget and returns the best found so far. It is never worse than its start:
@@ -287,10 +293,15 @@ def learned_search(  # noqa: C901
         raise ValueError(f"order: must be 'policy' or 'random', got {order!r}")
     budget = SearchBudget(max_evals, max_ms)
     tl = timeline if timeline is not None else Timeline(scenario)  # one t = 0 state for both (read only)
-    logp, own_dec, _ = policy_prior(policy, scenario, tl, own=own, traced=traced, dense=dense)
     job = _job(scenario, tl, rule, w_success, w_time)
     pend = list(job.pending)
     n = scenario.n_uavs
+    cover = starts if max_evals is None else min(starts, max_evals)
+    if not own and not samples and max_ms is None and n ** len(pend) <= cover:
+        # the starts are every assignment, all within the budget: no forward pass (module docstring)
+        logp, own_dec = np.zeros((scenario.n_tasks, n)), None
+    else:
+        logp, own_dec, _ = policy_prior(policy, scenario, tl, own=own, traced=traced, dense=dense)
     if width is None:
         width = min(64, max(8, len(pend) * (n - 1) // 16))
     scorer = _Scorer(job)
