@@ -17,7 +17,8 @@ the **best known solution**: the best decision (objective, then makespan) of eve
 scenario and of a long learned search (``--long``: starts 16, descents 4, no budget). Paired differences
 with 95 % CI (:func:`dualgraph.evaluation.stats.ci`).
 
-    python scripts/bench_quality_time.py --groups 5x1-6:60,10x20:12,20x50:6 --out results/quality_time
+    python scripts/bench_quality_time.py --groups 5x1-6:60,10x20:12,20x50:30,50x100:3 \
+        --out results/quality_time
 
 Writes ``episodes.csv`` (one row per scenario and method), ``summary.csv`` and ``table.md`` to ``--out``.
 """
@@ -45,6 +46,7 @@ from dualgraph.baselines import make_method  # noqa: E402
 from dualgraph.baselines.oracle import STRONG_RULE, LocalSearch, Oracle  # noqa: E402
 from dualgraph.evaluation.seeds import scenario_for_seed  # noqa: E402
 from dualgraph.evaluation.stats import ci  # noqa: E402
+from dualgraph.nn.checkpoint import CheckpointError  # noqa: E402
 from dualgraph.nn.method import PolicyMethod  # noqa: E402
 from dualgraph.nn.policy import DualGraphPolicy  # noqa: E402
 from dualgraph.nn.search import learned_search  # noqa: E402
@@ -62,12 +64,15 @@ LONG = {"starts": 16, "descents": 4}  # the best-known search (no budget)
 
 
 def parse_groups(text: str) -> list[tuple[str, int, tuple[int, ...], int]]:
-    """``"5x1-6:60,20x50:6"`` → ``[(label, N, Ms, count)]`` (M cycles through its range)."""
+    """``"5x1-6:60,20x50:6"`` → ``[(label, N, Ms, count)]`` (M cycles through its range); a group without
+    budgets in :data:`BUDGETS`, a count below 1 or a malformed part is a ValueError."""
     out = []
     for part in text.split(","):
         size, count = part.split(":")
         n, ms = size.split("x")
         lo, _, hi = ms.partition("-")
+        if size not in BUDGETS or int(count) < 1:
+            raise ValueError(part)
         out.append((size, int(n), tuple(range(int(lo), int(hi or lo) + 1)), int(count)))
     return out
 
@@ -143,10 +148,12 @@ def run_group(group, n, ms, count, seed0, complexity, policy, rows, long_search,
             if hasattr(meth, "reset"):
                 meth.reset(seed)
             gc.disable()  # the collector runs between calls, not inside one (module docstring)
-            t0, c0 = time.perf_counter(), time.process_time()
-            dec = meth.decide(sc)
-            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
-            gc.enable()
+            try:
+                t0, c0 = time.perf_counter(), time.process_time()
+                dec = meth.decide(sc)
+                dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+            finally:
+                gc.enable()
             obj, span, succ = score(sc, dec)
             evals = meth.last.evals if isinstance(meth, Learned) else ""
             res.append(dict(method=name, budget=budget, objective=obj, makespan=span, n_success=succ,
@@ -223,8 +230,7 @@ def plot(summary_csv: Path, figures: Path) -> list[Path]:
     from dualgraph.experiments.plotting import fig_quality_time, save
 
     fig = fig_quality_time(summary_csv.parent)
-    if fig is None:
-        raise FileNotFoundError(f"--out: no summary.csv in {summary_csv.parent}")
+    assert fig is not None, summary_csv  # main checks that the summary exists
     return save(fig, figures, "quality_time")
 
 
@@ -270,7 +276,7 @@ def targets(rows) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--groups", default="5x1-6:60,10x20:12,20x50:6")
+    ap.add_argument("--groups", default="5x1-6:60,10x20:12,20x50:30,50x100:3")
     ap.add_argument("--seed0", type=int, default=10_000_000, help="first seed (default: the test seeds)")
     ap.add_argument("--complexity", type=float, default=0.3)
     ap.add_argument("--checkpoint", default="checkpoints/default.pt")
@@ -289,6 +295,10 @@ def main(argv=None) -> int:
         help="the learned search's forward: the compiled dense kernel (default) or the traced torch one",
     )  # fmt: skip
     args = ap.parse_args(argv)
+    need = "summary.csv" if args.plot else "episodes.csv" if args.targets else None
+    if need and not (Path(args.out) / need).is_file():
+        print(f"error: --out: no {need} in {args.out} (run the benchmark first)", file=sys.stderr)
+        return 2
     if args.plot:
         print(plot(Path(args.out) / "summary.csv", Path(args.figures)))
         return 0
@@ -298,13 +308,26 @@ def main(argv=None) -> int:
         (Path(args.out) / "targets.txt").write_text(text)
         print(text, end="")
         return 0
+    try:
+        groups = parse_groups(args.groups)
+    except ValueError:
+        print(
+            f"error: --groups: expected GROUP:COUNT,... with GROUP in {', '.join(BUDGETS)}, "
+            f"got {args.groups!r}",
+            file=sys.stderr,
+        )
+        return 2
     torch.set_num_threads(1)
-    policy = DualGraphPolicy.from_checkpoint(args.checkpoint)
-    sizes = DualGraphPolicy.from_checkpoint(args.sizes_checkpoint) if args.sizes_checkpoint else None
+    try:
+        policy = DualGraphPolicy.from_checkpoint(args.checkpoint)
+        sizes = DualGraphPolicy.from_checkpoint(args.sizes_checkpoint) if args.sizes_checkpoint else None
+    except CheckpointError as e:
+        print(f"error: checkpoint: {e}", file=sys.stderr)
+        return 2
     rows: list[dict] = []
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for group, n, ms, count in parse_groups(args.groups):
+    for group, n, ms, count in groups:
         run_group(group, n, ms, count, args.seed0, args.complexity, policy, rows, LONG, args.prior, sizes)
         with open(out / "episodes.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))

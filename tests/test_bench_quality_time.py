@@ -47,3 +47,19 @@ def test_targets_are_the_paired_differences():
         ("5x1-6", 5, (1, 2, 3, 4, 5, 6), 60),
         ("20x50", 20, (50,), 6),
     ]
+
+
+def test_bad_input_is_exit_2_and_one_line(tmp_path, capsys):
+    mod = _module()
+    cases = [
+        (["--groups", "7x3:2"], "--groups"),
+        (["--groups", "5x1-6"], "--groups"),
+        (["--groups", "5x1-6:0"], "--groups"),
+        (["--plot", "--out", str(tmp_path)], "no summary.csv"),
+        (["--targets", "--out", str(tmp_path)], "no episodes.csv"),
+        (["--checkpoint", str(tmp_path / "none.pt"), "--groups", "5x1-6:1"], "checkpoint"),
+    ]
+    for argv, field in cases:
+        assert mod.main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and field in err[0], (argv, err)

@@ -155,6 +155,20 @@ def computing_set(i: int, nb: list[list[int]]) -> list[int]:
     return sorted({i, *nb[i]})
 
 
+def _aware_shares(
+    scenario: Scenario, i: int, c: list[int], rates: dict[tuple[int, int], float] | None, cyc: np.ndarray
+) -> np.ndarray:
+    """The ``aware`` rule's shares ``[K, |C|]`` of sensing UAV i over its computing set ``c`` for tasks of
+    ``cyc`` ``[K, 1]`` cycles per bit: ``1 / (tx_ij + kappa_j c / f_j)`` over their running (left to right)
+    sum, ``tx_ij`` the inverse estimated rate (0 at j = i, infinite without an estimate)."""
+    ua, rates = scenario.uav_array, rates or {}
+    tx = np.asarray(
+        [0.0 if j == i else (1.0 / rates[(i, j)] if rates.get((i, j), 0.0) > 0 else np.inf) for j in c]
+    )
+    speed = 1.0 / (tx[None, :] + ua[c, UavCol.KAPPA][None, :] * cyc / ua[c, UavCol.CPU_FREQ][None, :])
+    return speed / np.add.accumulate(speed, axis=1)[:, -1:]
+
+
 def split_row(
     scenario: Scenario,
     rule: str,
@@ -175,14 +189,7 @@ def split_row(
     if rule == "mean":
         return tuple((j, 1.0 / len(c)) for j in c)
     if rule == "aware":
-        ua = scenario.uav_array
-        cyc = scenario.tasks[m].cycles_per_bit
-        rates = rates or {}
-        speed = []
-        for j in c:
-            tx = 0.0 if j == i else (1.0 / rates[(i, j)] if rates.get((i, j), 0.0) > 0 else np.inf)
-            speed.append(1.0 / (tx + ua[j, UavCol.KAPPA] * cyc / ua[j, UavCol.CPU_FREQ]))
-        x = np.asarray(speed) / sum(speed)
+        x = _aware_shares(scenario, i, c, rates, np.asarray([[scenario.tasks[m].cycles_per_bit]]))[0]
     elif rule == "dirichlet":
         if rng is None:
             raise ValueError("split rule 'dirichlet' needs an rng")
@@ -198,23 +205,17 @@ def split_rows(
 ) -> list[list[Row]]:
     """:func:`split_row` of every (task m, sensing UAV i) of a deterministic ``rule`` (``local``, ``mean``,
     ``aware``): ``rows[m][i]``, the same rows number for number. ``aware`` takes each UAV's computing set once
-    and every task's speeds as one array operation (the same products, quotients and sums in the same order:
-    the first normalisation a sequential sum, as Python's ``sum``, the second numpy's)."""
+    and every task's shares as one array operation (:func:`_aware_shares`, as :func:`split_row` does for one
+    task)."""
     n, m_tasks = scenario.n_uavs, scenario.n_tasks
     if rule != "aware":
         return [[split_row(scenario, rule, m, i, nb, rates) for i in range(n)] for m in range(m_tasks)]
-    ua = scenario.uav_array
     cyc = np.asarray([t.cycles_per_bit for t in scenario.tasks], dtype=float)[:, None]  # [M, 1]
-    rates = rates or {}
     out: list[list[Row]] = [[() for _ in range(n)] for _ in range(m_tasks)]
     for i in range(n):
         c = computing_set(i, nb)
-        tx = np.asarray(
-            [0.0 if j == i else (1.0 / rates[(i, j)] if rates.get((i, j), 0.0) > 0 else np.inf) for j in c]
-        )
-        speed = 1.0 / (tx[None, :] + ua[c, UavCol.KAPPA][None, :] * cyc / ua[c, UavCol.CPU_FREQ][None, :])
-        x = speed / np.add.accumulate(speed, axis=1)[:, -1:]  # [M, |C|]; the running sum: Python's order
-        x = x / x.sum(axis=1, keepdims=True)
+        x = _aware_shares(scenario, i, c, rates, cyc)
+        x = x / x.sum(axis=1, keepdims=True)  # split_row's final normalisation, row by row
         for m, row in enumerate(x.tolist()):
             out[m][i] = tuple((j, v) for j, v in zip(c, row, strict=True) if v > 0)
     return out

@@ -650,7 +650,7 @@ def quality_time_figure(rows: Sequence[Mapping[str, Any]]) -> Figure:
     cols = min(len(groups), 2)
     nrows = math.ceil(len(groups) / cols)
     fig = Figure(figsize=(5.6 * cols, 4.2 * nrows + 1.0))
-    axes = np.atleast_1d(fig.subplots(nrows, cols, squeeze=False).ravel())
+    axes = fig.subplots(nrows, cols, squeeze=False).ravel()
     for ax, group in zip(axes, groups, strict=False):
         sel = [r for r in rows if str(r["group"]) == group and r["method"] in QUALITY_LABELS]
         for method in dict.fromkeys(r["method"] for r in sel):

@@ -341,26 +341,19 @@ def learned_search(  # noqa: C901
         trace.append((1, budget.elapsed_ms(), -own_key[0]))
 
     # 2. starts: the K most probable joint assignments (the first is the argmax), plus samples
-    fixed = list(job.fixed)
-
-    def full(choice: Sequence[int]) -> tuple[int, ...]:
-        a = list(fixed)
-        for m, i in zip(pend, choice, strict=True):
-            a[m] = int(i)
-        return tuple(a)
+    def full(choice: np.ndarray) -> list[tuple[int, ...]]:
+        """Full assignments of the pending tasks' choices ``[K, P]`` (the started tasks keep theirs)."""
+        out = np.tile(np.asarray(job.fixed, dtype=np.int64), (len(choice), 1))
+        out[:, pend] = choice
+        return [tuple(a) for a in out.tolist()]
 
     left = budget.left()  # no more starts than the budget can score (the same ones are scored)
-    n_starts = starts if left is None else max(1, min(starts, left))
-    choice = k_best_choices(logp[pend], n_starts)
-    full_k = np.tile(np.asarray(fixed, dtype=np.int64), (len(choice), 1))
-    full_k[:, pend] = choice
-    firsts = [tuple(a) for a in full_k.tolist()]
+    firsts = full(k_best_choices(logp[pend], starts if left is None else max(1, min(starts, left))))
     if samples and pend:
         from dualgraph.nn.heads import sample_categorical
 
         lg = torch.as_tensor(logp[pend])
-        for _ in range(samples):
-            firsts.append(full(sample_categorical(lg, generator).tolist()))
+        firsts += full(np.asarray([sample_categorical(lg, generator).tolist() for _ in range(samples)]))
     firsts = list(dict.fromkeys(firsts))
     keys = score(firsts)
     ranked_starts = sorted(
