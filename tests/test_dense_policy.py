@@ -10,7 +10,7 @@ import torch
 
 from dualgraph import generate_scenario
 from dualgraph.env.observation import build_observation, obs_static
-from dualgraph.nn.dense import NEG, DenseAssign, dense_assign
+from dualgraph.nn.dense import DTYPES, NEG, DenseAssign, dense_assign
 from dualgraph.nn.method import PolicyMethod
 from dualgraph.nn.policy import DualGraphPolicy, obs_to_batch
 from dualgraph.nn.search import learned_search, policy_prior
@@ -43,12 +43,16 @@ def eager_logits(policy, obs) -> np.ndarray:
 
 
 def check_agree(policy, sc, tl, pad_uavs: int = 0):
+    """Both kernel dtypes against the eager torch policy (float32) and each other."""
     n = sc.n_uavs
     obs = build_observation(obs_static(sc, sc.n_tasks, max(n, 2) + pad_uavs), tl)
-    got, ref = DenseAssign(policy)(obs), eager_logits(policy, obs)
-    assert got.shape == ref.shape
-    np.testing.assert_allclose(got[:, :n], ref[:, :n], atol=1e-4, rtol=1e-5)
-    assert np.all(got[:, n:] == NEG)  # padded UAVs: the masked logit
+    ref = eager_logits(policy, obs)
+    got = {dt: DenseAssign(policy, dt)(obs) for dt in DTYPES}
+    for dt, z in got.items():
+        assert z.shape == ref.shape and z.dtype == np.float64, dt
+        np.testing.assert_allclose(z[:, :n], ref[:, :n], atol=1e-4, rtol=1e-5, err_msg=dt)
+        assert np.all(z[:, n:] == NEG), dt  # padded UAVs: the masked logit
+    np.testing.assert_allclose(got["float32"][:, :n], got["float64"][:, :n], atol=1e-4, rtol=1e-5)
 
 
 def test_dense_logits_agree_with_the_torch_policy_at_t0_and_mid_episode(shipped):
@@ -79,7 +83,8 @@ def test_dense_prior_is_the_eager_prior_and_the_search_decides_the_same(shipped)
     """``policy_prior(dense=True)`` is the eager log-softmax to float32 rounding, rows summing to one;
     the learned search on it takes the same decision as on the traced logits (a budgeted and an
     unbudgeted search)."""
-    assert dense_assign(shipped) is dense_assign(shipped)  # built once per policy
+    assert dense_assign(shipped) is dense_assign(shipped)  # built once per policy and dtype
+    assert dense_assign(shipped).dtype == np.float32 and dense_assign(shipped, "float64").dtype == np.float64
     for seed, (n, m) in enumerate(((5, 6), (4, 3), (7, 9))):
         sc = sc_of(200 + seed, n, m)
         lp_d, dec, g = policy_prior(shipped, sc, None, own=False, dense=True)
@@ -91,6 +96,28 @@ def test_dense_prior_is_the_eager_prior_and_the_search_decides_the_same(shipped)
             a = learned_search(shipped, sc, max_evals=budget, own=False, dense=True)
             b = learned_search(shipped, sc, max_evals=budget, own=False, traced=True)
             assert a.decision.assign == b.decision.assign and a.evals == b.evals
+
+
+def test_dense_float32_and_float64_searches_decide_the_same(shipped):
+    """The float32 kernel (the default) and the float64 one give the learned search the same decisions and
+    simulation counts (their logits differ by float32 rounding only, ``check_agree``)."""
+    from dualgraph.nn import search
+
+    with pytest.MonkeyPatch.context() as mp:
+        res = {}
+        for dt in DTYPES:
+            mp.setattr(search, "dense_assign", lambda p, dt=dt: dense_assign(p, dt))
+            res[dt] = [
+                search.learned_search(shipped, sc_of(400 + s, n, m), max_evals=40, own=False, dense=True)
+                for s, (n, m) in enumerate(((5, 4), (5, 6), (8, 10)))
+            ]
+        for a, b in zip(res["float32"], res["float64"], strict=True):
+            assert a.decision.assign == b.decision.assign and a.evals == b.evals
+
+
+def test_dense_refuses_an_unknown_dtype(shipped):
+    with pytest.raises(ValueError, match=r"dtype: must be one of \('float32', 'float64'\), got 'float16'"):
+        DenseAssign(shipped, "float16")
 
 
 def test_dense_rejects_a_batched_observation(shipped):

@@ -1,19 +1,24 @@
 """A compiled dense forward of the assignment logits, for inference on one state (beyond the paper: speed).
 
-:class:`DenseAssign` holds a frozen copy of a policy's encoder and assignment-head weights (float64) and
-computes the assignment logits ``[M, N]`` of one observation straight from the env's numpy arrays: the pair
-features of :func:`dualgraph.nn.policy.obs_to_batch`, the node encoders, R rounds of UAV edge attention
-(eq. eqUavAttentionScore .. eqUavEmbeddingUpdate) and task DAG messages (eq. eqTaskDirectedMessage,
+:class:`DenseAssign` holds a frozen copy of a policy's encoder and assignment-head weights and computes the
+assignment logits ``[M, N]`` of one observation straight from the env's numpy arrays: the pair features of
+:func:`dualgraph.nn.policy.obs_to_batch`, the node encoders, R rounds of UAV edge attention (eq.
+eqUavAttentionScore .. eqUavEmbeddingUpdate) and task DAG messages (eq. eqTaskDirectedMessage,
 eqTaskEmbeddingUpdate), L all-node layers (eq. eqAllNodeAttention, eqAllNodeFfn), the pooled graph
 embedding and the assignment head (eq. eqAssignmentProb). Each block is a small numba function over dense
-arrays (no torch call, no tensor conversion): at N = 5, M = 6 about 0.7 ms, against about 2.6 ms for the
-observation's tensors plus a traced torch forward (``docs/benchmarks.md``).
+arrays (no torch call, no tensor conversion); the matrix products are plain loops (:func:`_affine`), which
+on these small matrices beat a BLAS call. The blocks compute in float32 (default, the torch policy's own
+precision) or float64 (``dtype``); the pair features and the returned logits are float64 either way.
+Measured by ``scripts/bench_dense.py`` (the shipped checkpoint, one core): at 5 x 6 about 0.4 ms in
+float32, 0.84x the float64 kernel and 0.2x the observation's tensors plus a traced torch forward; at
+20 x 50 about 3.4 ms, as fast as the traced forward (there the attention's work dominates).
 
 The torch modules stay the reference (training, batches, gradients, the other heads); this path is for the
 searches that need only the assignment prior (:func:`dualgraph.nn.search.policy_prior` and
-:func:`~dualgraph.nn.search.learned_search` with ``dense=True``). The two agree to float32 rounding
-(tested against the eager policy on random states, every encoder kind; a LayerNorm eps other than torch's
-default is refused). Like the traced path, it holds the weights the policy had when it was built.
+:func:`~dualgraph.nn.search.learned_search` with ``dense=True``). Both dtypes agree with the eager policy to
+float32 rounding (tested on random states, every encoder kind; a LayerNorm eps other than torch's default
+is refused) and give the learned search the same decisions (tested). Like the traced path, it holds the
+weights the policy had when it was built.
 """
 
 from __future__ import annotations
@@ -65,9 +70,45 @@ def _ln(x, g, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _affine(x, w, b, relu):  # pragma: no cover - compiled
+    """``x @ w + b`` (weights ``[in, out]``), then ReLU if ``relu``; in ``x``'s dtype. A plain loop (the
+    output row innermost, which the compiler vectorises): on the policy's small matrices it is faster than
+    a BLAS call, in float32 about 1.5-2x."""
+    r, k = x.shape
+    c = w.shape[1]
+    out = np.empty((r, c), x.dtype)
+    for i in range(r):
+        for j in range(c):
+            out[i, j] = b[j]
+        for q in range(k):
+            xv = x[i, q]
+            for j in range(c):
+                out[i, j] += xv * w[q, j]
+        if relu:
+            for j in range(c):
+                if out[i, j] < 0:
+                    out[i, j] = 0
+    return out
+
+
+@njit(cache=True)
+def _mm(x, w):  # pragma: no cover - compiled
+    """``x @ w`` in ``x``'s dtype (the loop of :func:`_affine`, no bias)."""
+    r, k = x.shape
+    c = w.shape[1]
+    out = np.zeros((r, c), x.dtype)
+    for i in range(r):
+        for q in range(k):
+            xv = x[i, q]
+            for j in range(c):
+                out[i, j] += xv * w[q, j]
+    return out
+
+
+@njit(cache=True)
 def _mlp2(x, w1, b1, w2, b2):  # pragma: no cover - compiled
     """Linear, ReLU, Linear (weights ``[in, out]``)."""
-    return np.maximum(x @ w1 + b1, 0.0) @ w2 + b2
+    return _affine(_affine(x, w1, b1, True), w2, b2, False)
 
 
 @njit(cache=True)
@@ -77,9 +118,9 @@ def _uav_round(h, adj, e, wq, wk, we, a, wu, w0, b0, g, b, heads, attention):  #
     ``e`` ``[N, N, E]``; ``attention`` False: equal weights ``1/|N_i|``."""
     n, d = h.shape
     dh = d // heads
-    q, k, v = h @ wq, h @ wk, h @ wu
-    ew = e.reshape(n * n, e.shape[2]) @ we  # [N N, D]
-    mu = np.zeros((n, d))
+    q, k, v = _mm(h, wq), _mm(h, wk), _mm(h, wu)
+    ew = _mm(e.reshape(n * n, e.shape[2]), we)  # [N N, D]
+    mu = np.zeros((n, d), h.dtype)
     s = np.empty(n)
     for i in range(n):
         cnt = 0
@@ -113,7 +154,12 @@ def _uav_round(h, adj, e, wq, wk, we, a, wu, w0, b0, g, b, heads, attention):  #
                     w = s[j] / tot
                     for c in range(lo, lo + dh):
                         mu[i, c] += w * v[j, c]
-    return _ln(h + np.maximum(h @ w0 + b0 + mu, 0.0), g, b)
+    upd = _affine(h, w0, b0, False) + mu
+    for i in range(n):
+        for c in range(d):
+            if upd[i, c] < 0:
+                upd[i, c] = 0
+    return _ln(h + upd, g, b)
 
 
 @njit(cache=True)
@@ -121,8 +167,8 @@ def _task_round(h, adj, wp, ws, p1, p1b, p2, p2b, g, b, eps):  # pragma: no cove
     """One round of DAG messages (:class:`~dualgraph.nn.layers.TaskDagMessage`): eq.
     eqTaskDirectedMessage, eqTaskEmbeddingUpdate. ``adj[p, m]``: p precedes m."""
     m, d = h.shape
-    hp, hs = h @ wp, h @ ws
-    x = np.zeros((m, 3 * d))
+    hp, hs = _mm(h, wp), _mm(h, ws)
+    x = np.zeros((m, 3 * d), h.dtype)
     for r in range(m):
         npred, nsucc = 0.0, 0.0
         for c in range(m):
@@ -152,40 +198,42 @@ def _all_node(z, mask, n1g, n1b, inw, inb, ow, ob, n2g, n2b, f1, f1b, f2, f2b, n
     if att:
         dh = d // nh
         scale = 1.0 / math.sqrt(dh)
-        qkv = y @ inw + inb
-        o = np.zeros((t, d))
-        s = np.empty(t)
+        qkv = _affine(y, inw, inb, False)
+        kt = np.ascontiguousarray(qkv[:, d : 2 * d].T)  # [D, T]: the score loop runs along the nodes
+        o = np.zeros((t, d), z.dtype)
+        s = np.empty(t, z.dtype)
         for r in range(t):
             for hh in range(nh):
                 lo = hh * dh
+                s[:] = 0
+                for c in range(lo, lo + dh):
+                    qv = qkv[r, c]
+                    for u in range(t):
+                        s[u] += qv * kt[c, u]
                 mx = -np.inf
                 for u in range(t):
                     if mask[u]:
-                        acc = 0.0
-                        for c in range(lo, lo + dh):
-                            acc += qkv[r, c] * qkv[u, d + c]
-                        s[u] = acc * scale
-                        mx = max(mx, s[u])
+                        mx = max(mx, s[u] * scale)
                 tot = 0.0
                 for u in range(t):
                     if mask[u]:
-                        s[u] = math.exp(s[u] - mx)
+                        s[u] = math.exp(s[u] * scale - mx)
                         tot += s[u]
                 for u in range(t):
                     if mask[u]:
                         w = s[u] / tot
                         for c in range(lo, lo + dh):
                             o[r, c] += w * qkv[u, 2 * d + c]
-        a = o @ ow + ob
+        a = _affine(o, ow, ob, False)
     else:
-        mean = np.zeros((1, d))
+        mean = np.zeros((1, d), z.dtype)
         cnt = 0
         for u in range(t):
             if mask[u]:
                 mean[0] += y[u]
                 cnt += 1
         mean /= max(cnt, 1)
-        a = np.zeros((t, d)) + (mean @ inw + inb)
+        a = np.zeros((t, d), z.dtype) + _affine(mean, inw, inb, False)
     z = z + a
     z = z + _mlp2(_ln(z, n2g, n2b), f1, f1b, f2, f2b)
     for r in range(t):
@@ -252,15 +300,23 @@ def _head(zt, zu, zg, pair, uav_mask, wq, bq, wk, bk, p1, p1b, p2, p2b):  # prag
     eqAssignmentProb): ``(W_q [z_m, z_G]) . (W_k z_i) / sqrt(D) + psi(e_mi)``; padded UAVs -1e9."""
     m, d = zt.shape
     n = zu.shape[0]
-    x = np.empty((m, 2 * d))
+    x = np.empty((m, 2 * d), zt.dtype)
     for t in range(m):
         x[t, :d] = zt[t]
         x[t, d:] = zg
-    s = (x @ wq + bq) @ np.ascontiguousarray((zu @ wk + bk).T) / math.sqrt(d)
+    qh, kh = _affine(x, wq, bq, False), _affine(zu, wk, bk, False)
     ps = _mlp2(pair.reshape(m * n, pair.shape[2]), p1, p1b, p2, p2b)
+    s = np.empty((m, n))  # float64 whatever the kernel's dtype
+    scale = 1.0 / math.sqrt(d)
     for t in range(m):
         for i in range(n):
-            s[t, i] = s[t, i] + ps[t * n + i, 0] if uav_mask[i] > 0.5 else NEG
+            if uav_mask[i] > 0.5:
+                acc = 0.0
+                for c in range(qh.shape[1]):
+                    acc += qh[t, c] * kh[i, c]
+                s[t, i] = acc * scale + ps[t * n + i, 0]
+            else:
+                s[t, i] = NEG
     return s
 
 
@@ -279,16 +335,35 @@ def _mlp(seq: Any) -> tuple[np.ndarray, ...]:
     return _t(seq[0].weight), _v(seq[0].bias), _t(seq[2].weight), _v(seq[2].bias)
 
 
+DTYPES = ("float32", "float64")  # the kernels' arithmetic (the logits are float64 either way)
+
+
+def _cast(x: Any, dtype: np.dtype) -> Any:
+    """Every float array in ``x`` (nested tuples and lists) as a contiguous ``dtype`` array."""
+    if isinstance(x, np.ndarray):
+        return np.ascontiguousarray(x, dtype=dtype)
+    if isinstance(x, (tuple, list)):
+        return type(x)(_cast(v, dtype) for v in x)
+    return x
+
+
 class DenseAssign:
     """The assignment logits of one observation by the compiled blocks of this module (module docstring).
 
     Args:
         policy: a :class:`~dualgraph.nn.policy.DualGraphPolicy` (any encoder kind, any N and M); its
             weights are copied now.
+        dtype: the arithmetic of the encoder and head blocks: ``"float32"`` (default; the torch policy's
+            own precision, about 1.5x faster here) or ``"float64"``. The pair features are computed in
+            float64 and the logits returned in float64 either way.
     """
 
-    def __init__(self, policy: DualGraphPolicy):
+    def __init__(self, policy: DualGraphPolicy, dtype: str = "float32"):
         from torch import nn
+
+        if dtype not in DTYPES:
+            raise ValueError(f"dtype: must be one of {DTYPES}, got {dtype!r}")
+        self.dtype = np.dtype(dtype)
 
         for name, mod in policy.named_modules():
             if isinstance(mod, nn.LayerNorm) and mod.eps != LN_EPS:
@@ -324,6 +399,9 @@ class DenseAssign:
         self.graph = _mlp(enc.graph)
         self.head = (_t(head.w_q.weight), _v(head.w_q.bias), _t(head.w_k.weight), _v(head.w_k.bias))
         self.pair = _mlp(head.pair)
+        for name in ("phi_t0", "phi_u0", "uav", "task", "all_node", "node_mlp", "type_uav", "type_task",
+                     "graph", "head", "pair"):  # fmt: skip
+            setattr(self, name, _cast(getattr(self, name), self.dtype))
         self.cols = np.asarray(
             [UavFeature.X, UavFeature.Y, UavFeature.V_MAX, UavFeature.SENSING_BUSY, UavFeature.SENSE_RATE,
              UavFeature.CPU_FREQ, UavFeature.KAPPA, TaskFeature.X, TaskFeature.Y, TaskFeature.UNTIL_READY,
@@ -347,14 +425,16 @@ class DenseAssign:
         tmask = np.ascontiguousarray(obs["task_mask"], dtype=f64)
         link = np.ascontiguousarray(obs["link_rate"], dtype=f64)
         cand_in = np.ascontiguousarray(obs["candidate_adj"], dtype=f64)
-        pair = _pair_features(tf, uf, link, cand_in, umask, self.cols, self.scales)[..., : self.n_pair].copy()
+        dt = self.dtype
+        pair = _pair_features(tf, uf, link, cand_in, umask, self.cols, self.scales)[..., : self.n_pair]
+        pair = np.ascontiguousarray(pair, dtype=dt)
         ub, tb = umask > 0.5, tmask > 0.5
         cand = (cand_in > 0.5) & ub[:, None] & ub[None, :]
         dag = (np.asarray(obs["task_adj"]) > 0.5) & tb[:, None] & tb[None, :]
-        edge = np.ascontiguousarray(obs["edge_features"], dtype=f64)
-        um, tm = umask[:, None], tmask[:, None]
-        hu = _mlp2(uf, *self.phi_u0) * um
-        ht = _mlp2(tf, *self.phi_t0) * tm
+        edge = np.ascontiguousarray(obs["edge_features"], dtype=dt)
+        um, tm = umask.astype(dt)[:, None], tmask.astype(dt)[:, None]
+        hu = _mlp2(uf.astype(dt), *self.phi_u0) * um
+        ht = _mlp2(tf.astype(dt), *self.phi_t0) * tm
         att = self.kind == "attention"
         for ur, tr in zip(self.uav, self.task, strict=True):
             hu = _uav_round(hu, cand, edge, *ur, self.heads, att) * um
@@ -371,16 +451,18 @@ class DenseAssign:
             hu, ht = z[:n], z[n:]
         hu, ht = hu * um, ht * tm
         pool = np.concatenate([hu.sum(0) / max(umask.sum(), 1.0), ht.sum(0) / max(tmask.sum(), 1.0)])
-        zg = _mlp2(pool[None], *self.graph)[0]
+        zg = _mlp2(np.ascontiguousarray(pool[None], dtype=dt), *self.graph)[0]
         return _head(ht, hu, zg, pair, umask, *self.head, *self.pair)
 
 
 _DENSE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def dense_assign(policy: DualGraphPolicy) -> DenseAssign:
-    """The :class:`DenseAssign` of ``policy`` (built once per policy object, then reused)."""
-    dense = _DENSE.get(policy)
+def dense_assign(policy: DualGraphPolicy, dtype: str = "float32") -> DenseAssign:
+    """The :class:`DenseAssign` of ``policy`` in ``dtype`` (built once per policy object and dtype, then
+    reused)."""
+    per = _DENSE.setdefault(policy, {})
+    dense = per.get(dtype)
     if dense is None:
-        dense = _DENSE[policy] = DenseAssign(policy)
+        dense = per[dtype] = DenseAssign(policy, dtype)
     return dense
