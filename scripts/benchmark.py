@@ -120,6 +120,25 @@ def load_policy(vcfg: DictConfig, seed: int, models_dir: Path):
     return policy, {**info, "model_key": key}
 
 
+def policy_kwargs(cfg: DictConfig, variant) -> dict:
+    """The learned variant's PolicyMethod arguments: the experiment's ``bench.mode`` / ``k`` / ``selector``,
+    then the variant's ``policy`` over them."""
+    b = cfg.bench
+    return {"mode": b.mode, "k": b.k, "selector": b.selector, **dict(variant.policy)}
+
+
+def load_checkpoint(path: str):
+    """A committed policy checkpoint (``Variant.checkpoint``, relative to the repository root): ``(policy,
+    info)`` with the file's path and SHA-256 in ``info``."""
+    import hashlib
+
+    from dualgraph.nn.policy import DualGraphPolicy
+
+    full = Path(to_absolute_path(path))
+    policy = DualGraphPolicy.from_checkpoint(full)
+    return policy, {"checkpoint": path, "checkpoint_sha256": hashlib.sha256(full.read_bytes()).hexdigest()}
+
+
 def run_task_graphs(cfg: DictConfig, out: Path) -> dict:
     from dualgraph.experiments.task_graphs import write_task_graphs
 
@@ -148,14 +167,17 @@ def run_evaluation(cfg: DictConfig, variant, out: Path, models_dir: Path) -> dic
         from dualgraph.nn.method import PolicyMethod
 
         t0 = time.perf_counter()
-        policy, tinfo = load_policy(vcfg, cfg.seed, models_dir)
+        if variant.checkpoint is not None:
+            policy, tinfo = load_checkpoint(variant.checkpoint)
+        else:
+            policy, tinfo = load_policy(vcfg, cfg.seed, models_dir)
+            curve = Path(tinfo["model_dir"]) / "curve.csv"
+            if curve.exists():
+                write_text(out / "curve.csv", curve.read_text(encoding="utf-8"))
         info.update(tinfo, load_seconds=time.perf_counter() - t0)
-        curve = Path(tinfo["model_dir"]) / "curve.csv"
-        if curve.exists():
-            write_text(out / "curve.csv", curve.read_text(encoding="utf-8"))
-        methods[variant.label] = PolicyMethod(
-            policy, mode=b.mode, k=b.k, selector=b.selector, seed=cfg.seed, name=variant.label
-        )
+        kw = policy_kwargs(cfg, variant)
+        info["policy_method"] = kw
+        methods[variant.label] = PolicyMethod(policy, seed=cfg.seed, name=variant.label, **kw)
     for name in variant.methods:
         methods[variant.label_of(name)] = make_method(name)
     seeds = variant.test_seeds(eval_seeds(b.n_eval_seeds), cfg.seed)
@@ -202,7 +224,7 @@ def preflight(cfg: DictConfig, variant) -> None:
 
     try:
         check_benchmark_script(plain(cfg), learned=False)
-        if variant.learned:
+        if variant.learned and variant.checkpoint is None:
             check_benchmark_script(plain(variant_config(cfg, variant)), learned=True)
     except ValidationError as exc:
         fail(str(exc))
@@ -213,6 +235,19 @@ def preflight(cfg: DictConfig, variant) -> None:
     for name in variant.methods:
         if name not in METHOD_NAMES:
             fail(f"variants.{variant.name}.methods: {name!r} is not a method ({', '.join(METHOD_NAMES)})")
+    if variant.learned:
+        from dualgraph.nn.checkpoint import CheckpointError
+        from dualgraph.nn.method import PolicyMethod
+        from dualgraph.nn.policy import DualGraphPolicy
+
+        try:  # the checkpoint loads; the PolicyMethod arguments (checked on any policy when it trains)
+            policy = load_checkpoint(variant.checkpoint)[0] if variant.checkpoint else DualGraphPolicy()
+        except (CheckpointError, OSError) as exc:
+            fail(f"variants.{variant.name}.checkpoint: {exc}")
+        try:
+            PolicyMethod(policy, **policy_kwargs(cfg, variant))
+        except (TypeError, ValueError) as exc:
+            fail(f"variants.{variant.name}.policy: {exc}")
 
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="config")
@@ -276,7 +311,7 @@ def main(cfg: DictConfig) -> None:
         wall_seconds=time.perf_counter() - t0,
         **info,
         config=plain(cfg),
-        variant_config=plain(variant_config(cfg, variant)),
+        variant_config=plain(variant_config(cfg, variant)) if variant.checkpoint is None else None,
         overrides=list(hc.overrides.task),
         choices=dict(hc.runtime.choices),
         argv=sys.argv,

@@ -148,6 +148,17 @@ GROUPS = {
             "display(Markdown((EXP / 'table.md').read_text()))",
         ],
     },
+    "generalisation_large": {
+        "title": "Size generalisation at N = 20, M = 50 (beyond the paper)",
+        "text": "Whole episodes (every decision epoch re-planned) at 20 UAVs and 50 tasks: the policies "
+        "trained at N = 5 (the sweeps' and the shipped checkpoint), the one trained across sizes (its "
+        "single forward pass and its learned search with 2,000 simulations per epoch), against HEFT, HEFT "
+        "on all links, local search from HEFT and Greedy: makespan against decision time, then the table.",
+        "cells": [
+            "display(plotting.fig_generalisation_large(EXP))",
+            "display(Markdown((EXP / 'table.md').read_text()))",
+        ],
+    },
     "sim3d": {
         "title": "Application case in 3-D (pybullet; Fig. Sim2Real_Res)",
         "text": "Makespan against task-graph complexity when the decisions of Proposed (checkpoint), HEFT "

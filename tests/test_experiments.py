@@ -55,7 +55,7 @@ def test_experiment_config_composes(name):
     for v in str(params.variant).split(","):
         assert v in cfg.variants, v
         var = ex.Variant.from_dict(v, dict(cfg.variants[v]))
-        if var.learned:
+        if var.learned and var.checkpoint is None:  # a loaded checkpoint is not trained: one job
             assert len(seeds) >= 3, "learned variants need >= 3 training seeds"
             for group in var.overrides:
                 assert group in cfg, group  # overrides only change existing config keys
@@ -90,6 +90,18 @@ def test_variant_job_name_and_finish_mark(tmp_path):
         ex.Variant.from_dict("p", {"learned": True, "shard": True})
     with pytest.raises(ValueError, match="unknown keys"):
         ex.Variant.from_dict("x", {"learnd": True})
+    spec = {"learned": True, "checkpoint": "checkpoints/default.pt", "policy": {"k": 2}}
+    c = ex.Variant.from_dict("c", spec)
+    assert c.checkpoint == "checkpoints/default.pt" and dict(c.policy) == {"k": 2}
+    for bad, match in (
+        ({"checkpoint": "a.pt"}, "checkpoint needs a learned variant"),
+        ({"learned": True, "checkpoint": "a.pt", "recipe": "default"}, "loaded as it is"),
+        ({"learned": True, "checkpoint": "a.pt", "overrides": {"model": {"rounds": 2}}}, "loaded as it is"),
+        ({"methods": ["heft"], "policy": {"k": 2}}, "policy needs a learned variant"),
+        ({"learned": True, "policy": {"plann": "search"}}, r"variants.x.policy: unknown keys \['plann'\]"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            ex.Variant.from_dict("x", bad)
     assert ex.job_name("r3", 2) == "r3-s2"
     with pytest.raises(ValueError):
         ex.job_name("a/b", 0)
@@ -161,7 +173,8 @@ def test_oracle_gap_and_accuracy_summary():
 @pytest.fixture(scope="module")
 def results(tmp_path_factory) -> Path:
     """A tiny results set: every evaluating experiment (variant proposed, 2 training seeds) on joblib, the
-    completion baselines and the no-reconfiguration variant on submitit_local, and the task graphs."""
+    completion baselines and the no-reconfiguration variant on submitit_local, the task graphs, and HEFT
+    and the shipped checkpoint of the large generalisation."""
     tmp = tmp_path_factory.mktemp("bench")
     res = tmp / "results"
     bench("-m", f"experiment={','.join(EVALUATING)}", "hydra/launcher=joblib", "++variant=proposed",
@@ -172,6 +185,8 @@ def results(tmp_path_factory) -> Path:
           "bench.recipe_train.default=quick", f"hydra.sweep.dir={tmp / 'sweep_basic'}",
           *tiny(res, force=False))  # fmt: skip
     bench("experiment=task_graphs", f"results_dir={res}", f"hydra.run.dir={tmp / 'run'}")
+    bench("-m", "experiment=generalisation_large", "variant=heft,shipped", "seed=0",
+          f"hydra.sweep.dir={tmp / 'sweep_large'}", *tiny(res, force=False))  # fmt: skip
     return res
 
 
@@ -333,3 +348,40 @@ def test_benchmark_needs_an_experiment(tmp_path):
     p = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), f"hydra.run.dir={tmp_path}"],
                        capture_output=True, text=True, cwd=ROOT, timeout=60, env={**os.environ})  # fmt: skip
     assert p.returncode != 0 and "choose an experiment" in p.stderr + p.stdout
+
+
+def test_a_checkpoint_variant_loads_the_policy_and_records_its_digest(tmp_path):
+    """generalisation_large's learned variants load a committed checkpoint (no training, no model store):
+    the job records the file's SHA-256 and the PolicyMethod arguments (``policy``: the learned search with
+    a budget) and writes one episode per test seed."""
+    import hashlib
+
+    grids = "[{n_uavs:[3],n_tasks:[2],complexity:[0.5]}]"
+    common = [f"results_dir={tmp_path}", f"models_dir={tmp_path / 'models'}", "bench.n_eval_seeds=2",
+              f"bench.grids={grids}", f"hydra.run.dir={tmp_path / 'run'}",
+              "experiment=generalisation_large"]  # fmt: skip
+    bench(*common, "variant=sizes_search")
+    job = tmp_path / "generalisation_large" / "sizes_search-s0"
+    meta = json.loads((job / "metadata.json").read_text())
+    digest = hashlib.sha256((ROOT / "checkpoints" / "sizes.pt").read_bytes()).hexdigest()
+    assert meta["checkpoint"] == "checkpoints/sizes.pt" and meta["checkpoint_sha256"] == digest
+    assert meta["policy_method"] == {"mode": "greedy", "k": 1, "selector": "predictor", "plan": "search",
+                                     "max_evals": 2000}  # fmt: skip
+    assert meta["variant_config"] is None and not (tmp_path / "models").exists()
+    rows = (job / "episodes.csv").read_text().strip().splitlines()
+    assert len(rows) == 3 and rows[1].startswith("Learned search (across sizes),")
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [("variants.shipped.checkpoint=checkpoints/none.pt", "variants.shipped.checkpoint:"),
+     ("+variants.shipped.policy.k=0", "variants.shipped.policy: k: must be a positive int, got 0")],
+)  # fmt: skip
+def test_a_bad_checkpoint_variant_fails_before_any_work(tmp_path, override, message):
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "benchmark.py"), "experiment=generalisation_large",
+         "variant=shipped", override, f"results_dir={tmp_path}", f"hydra.run.dir={tmp_path / 'run'}"],
+        capture_output=True, text=True, cwd=ROOT, timeout=120,
+    )  # fmt: skip
+    assert p.returncode != 0 and message in p.stderr + p.stdout, p.stderr[-2000:]
+    assert not (tmp_path / "generalisation_large").exists()

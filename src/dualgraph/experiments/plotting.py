@@ -696,6 +696,37 @@ def fig_quality_time(exp_dir: str | Path) -> Figure | None:
         return quality_time_figure(list(csv.DictReader(fh)))
 
 
+def fig_generalisation_large(exp_dir: str | Path) -> Figure | None:
+    """Whole episodes at the large sizes (``configs/experiment/generalisation_large.yaml``): per (N, M) cell
+    one panel of mean makespan (95 % CI) against mean decision time per epoch (log), one point per method;
+    None without a summary."""
+    rows = _rows(Path(exp_dir) / "summary.csv")
+    if not rows:
+        return None
+    cells = sorted({(int(r["n_uavs"]), int(r["n_tasks"]), float(r["complexity"])) for r in rows})
+    fig = Figure(figsize=(6.4 * len(cells), 4.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(cells)))
+    for ax, (n, m, c) in zip(axes, cells, strict=True):
+        sel = [r for r in rows if (int(r["n_uavs"]), int(r["n_tasks"]), float(r["complexity"])) == (n, m, c)]
+        names = sorted({str(r["method"]) for r in sel},
+                       key=lambda x: (METHOD_ORDER.index(x) if x in METHOD_ORDER else 99, x))  # fmt: skip
+        for name in names:
+            (r,) = [r for r in sel if r["method"] == name]
+            color, marker, _ = style(name)
+            ax.errorbar(
+                float(r["decision_time_mean"]) * 1e3, float(r["makespan_mean"]), yerr=float(r["makespan_ci"]),
+                marker=marker, ms=7, capsize=3, color=color, ls="none", label=f"{name} (n = {r['n']})",
+            )  # fmt: skip
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("mean decision time per epoch (ms, log)")
+        ax.set_ylabel("episode makespan (s), mean ± 95 % CI")
+        ax.set_title(f"N = {n}, M = {m}, $C_T$ = {c:.2f}: whole episodes")
+        ax.grid(alpha=0.3)
+        _side_legend(ax)
+    return fig
+
+
 FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
     "reward_convergence": ("reward_convergence", fig_reward_convergence),
     "completion": ("completion", fig_completion),
@@ -708,6 +739,7 @@ FIGURES: dict[str, tuple[str, Callable[[Path], Figure | None]]] = {
     "task_graph_examples": ("task_graphs", fig_task_graphs),
     "task_graph_stats": ("task_graphs", fig_task_graph_stats),
     "generalisation": ("generalisation", fig_generalisation),
+    "generalisation_large": ("generalisation_large", fig_generalisation_large),
     "sim3d_makespan": ("sim3d", fig_sim3d),
     "quality_time": ("quality_time", fig_quality_time),
 }

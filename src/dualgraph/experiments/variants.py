@@ -21,6 +21,10 @@ BASELINE_LABELS = {
 }
 
 
+# the PolicyMethod arguments a learned variant may set (Variant.policy)
+POLICY_KEYS = ("mode", "k", "selector", "plan", "max_evals", "max_ms")
+
+
 # ------------------------------------------------------------------------------------------ variants, jobs
 @dataclass(frozen=True)
 class Variant:
@@ -40,6 +44,12 @@ class Variant:
         shard: for a deterministic baseline, the job of ``seeds[i]`` evaluates every ``len(seeds)``-th test
             seed from the ``i``-th, so a slow method (the oracle) runs as several parallel jobs.
         tags: figure panels it belongs to (e.g. ``rounds``, ``baselines``).
+        checkpoint: a learned variant that loads this policy checkpoint (a path relative to the
+            repository root, e.g. the shipped ``checkpoints/default.pt``) instead of training one; it takes
+            no ``recipe`` and no ``overrides``.
+        policy: keyword arguments of the learned variant's :class:`~dualgraph.nn.method.PolicyMethod`
+            over the experiment's ``bench.mode`` / ``k`` / ``selector`` (keys :data:`POLICY_KEYS`, e.g.
+            ``{plan: search, max_evals: 2000}`` for the learned search with a budget).
     """
 
     name: str
@@ -53,6 +63,8 @@ class Variant:
     seeds: tuple[int, ...] | None = None
     shard: bool = False
     tags: tuple[str, ...] = ()
+    checkpoint: str | None = None
+    policy: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, name: str, d: Mapping[str, Any]) -> Variant:
@@ -71,6 +83,16 @@ class Variant:
             raise ValueError(f"variants.{name}: shard needs a baseline variant with a list of seeds")
         if v.recipe is not None and not v.learned:
             raise ValueError(f"variants.{name}: recipe needs a learned variant (learned: true)")
+        if v.checkpoint is not None and not v.learned:
+            raise ValueError(f"variants.{name}: checkpoint needs a learned variant (learned: true)")
+        if v.checkpoint is not None and (v.recipe is not None or v.overrides):
+            raise ValueError(f"variants.{name}: a checkpoint is loaded as it is (no recipe, no overrides)")
+        if v.policy and not v.learned:
+            raise ValueError(f"variants.{name}: policy needs a learned variant (learned: true)")
+        bad = set(v.policy) - set(POLICY_KEYS)
+        if bad:
+            known = list(POLICY_KEYS)
+            raise ValueError(f"variants.{name}.policy: unknown keys {sorted(bad)} (known: {known})")
         return v
 
     def runs_for(self, seed: int) -> bool:

@@ -85,6 +85,10 @@ class PolicyMethod(Method):
     ):
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
             raise ValueError(f"threads: must be a positive int or None, got {threads!r}")
+        if mode not in ("greedy", "sample"):
+            raise ValueError(f"mode: must be 'greedy' or 'sample', got {mode!r}")
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"k: must be a positive int, got {k!r}")
         if selector not in ("predictor", "simulator"):
             raise ValueError(f"selector: must be 'predictor' or 'simulator', got {selector!r}")
         if plan not in PLANS:
