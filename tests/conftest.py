@@ -1,6 +1,8 @@
 from __future__ import annotations
 
+import importlib.util
 import json
+import sys
 import threading
 from contextlib import contextmanager
 from http.server import ThreadingHTTPServer
@@ -12,6 +14,7 @@ import pytest
 from dualgraph import generate_scenario
 
 DATA = Path(__file__).parent / "data"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -32,6 +35,16 @@ def error_of(fn, *args, **kw) -> tuple[str, str]:
     with pytest.raises(ValidationError) as e:
         fn(*args, **kw)
     return e.value.field, e.value.reason
+
+
+def load_script(name: str):
+    """``scripts/<name>.py`` as a module (registered in ``sys.modules`` under ``name``), to call its
+    functions and ``main(argv)`` in-process."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def load_cases(name: str) -> list[dict]:

@@ -3,22 +3,17 @@ exit status 2."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = str(ROOT / "checkpoints" / "default.pt")
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("bench_dense", ROOT / "scripts" / "bench_dense.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_dense"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench_dense")
 
 
 def test_bench_dense_prints_one_row_per_size(capsys):

@@ -3,21 +3,11 @@ paired differences of the rows it reads, and it compares only scenarios both met
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location(
-        "bench_quality_time", ROOT / "scripts" / "bench_quality_time.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_quality_time"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench_quality_time")
 
 
 def _row(method, budget, seed, span, cpu):

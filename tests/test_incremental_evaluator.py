@@ -3,15 +3,13 @@ as the plain one, the timeline's pause / resume is exact, progress is logged, an
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import logging
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -24,7 +22,6 @@ from dualgraph.physics.allocation.incremental import TransmitterRates
 from dualgraph.physics.decision import Decision, mean_split_decision, pending_loads
 from dualgraph.physics.timeline import Timeline
 
-ROOT = Path(__file__).resolve().parents[1]
 # SHA-256 of the decisions of `scripts/bench_scale.py fingerprint --count 50`, computed with the plain
 # evaluator before the incremental one existed: the incremental one must reproduce it bit for bit.
 FINGERPRINT_BEFORE = "48ef6ee0938e7633663f35971eebabfecbf3d9378befd65a9b2be7ca6c785bff"
@@ -38,11 +35,7 @@ METHODS = [
 
 
 def _bench_module():
-    spec = importlib.util.spec_from_file_location("bench_scale", ROOT / "scripts" / "bench_scale.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_scale"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench_scale")
 
 
 def _episode(method, sc):
