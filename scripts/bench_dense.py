@@ -8,7 +8,7 @@ kernel.
 
 Usage::
 
-    python scripts/bench_dense.py                     # 5 x 6, 10 x 20, 20 x 50; about 1 min
+    python scripts/bench_dense.py                     # 5 x 6, 10 x 20, 20 x 50; about 5 s
     python scripts/bench_dense.py --sizes 5x6 --repeats 9 --scenarios 20
 """
 

@@ -383,5 +383,5 @@ def test_a_bad_checkpoint_variant_fails_before_any_work(tmp_path, override, mess
          "variant=shipped", override, f"results_dir={tmp_path}", f"hydra.run.dir={tmp_path / 'run'}"],
         capture_output=True, text=True, cwd=ROOT, timeout=120,
     )  # fmt: skip
-    assert p.returncode != 0 and message in p.stderr + p.stdout, p.stderr[-2000:]
+    assert p.returncode == 2 and message in p.stderr, p.stderr[-2000:]
     assert not (tmp_path / "generalisation_large").exists()

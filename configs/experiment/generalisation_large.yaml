@@ -7,7 +7,7 @@
 # trained (one job each, seed 0): the shipped one (the default recipe's full budget, N = 5) and the one
 # fine-tuned across sizes (N = 5, 10, 20), each as its single forward pass (K = 1, greedy), the
 # across-sizes one also as the learned search (PolicyMethod plan=search) with 2,000 simulations per
-# decision epoch. 50 x 100 is not in it: local search alone takes about 14 s per decision there, hundreds
+# decision epoch. 50 x 100 is not in it: local search alone takes about 15 s per decision there, hundreds
 # of seconds per episode.
 defaults:
   - base

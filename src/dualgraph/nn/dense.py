@@ -10,8 +10,8 @@ arrays (no torch call, no tensor conversion); the matrix products are plain loop
 on these small matrices beat a BLAS call. The blocks compute in float32 (default, the torch policy's own
 precision) or float64 (``dtype``); the pair features and the returned logits are float64 either way.
 Measured by ``scripts/bench_dense.py`` (the shipped checkpoint, one core): at 5 x 6 about 0.4 ms in
-float32, 0.84x the float64 kernel and 0.2x the observation's tensors plus a traced torch forward; at
-20 x 50 about 3.4 ms, as fast as the traced forward (there the attention's work dominates).
+float32, 0.83-0.84x the float64 kernel and 0.2x the observation's tensors plus a traced torch forward; at
+20 x 50 about 3.5 ms, about the traced forward's time (there the attention's work dominates).
 
 The torch modules stay the reference (training, batches, gradients, the other heads); this path is for the
 searches that need only the assignment prior (:func:`dualgraph.nn.search.policy_prior` and
@@ -84,25 +84,24 @@ def _affine(x, w, b, relu):  # pragma: no cover - compiled
             xv = x[i, q]
             for j in range(c):
                 out[i, j] += xv * w[q, j]
-        if relu:
-            for j in range(c):
-                if out[i, j] < 0:
-                    out[i, j] = 0
+    if relu:
+        _relu_(out)
     return out
 
 
 @njit(cache=True)
+def _relu_(x):  # pragma: no cover - compiled
+    """ReLU of a 2-D array in place."""
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if x[i, j] < 0:
+                x[i, j] = 0
+
+
+@njit(cache=True)
 def _mm(x, w):  # pragma: no cover - compiled
-    """``x @ w`` in ``x``'s dtype (the loop of :func:`_affine`, no bias)."""
-    r, k = x.shape
-    c = w.shape[1]
-    out = np.zeros((r, c), x.dtype)
-    for i in range(r):
-        for q in range(k):
-            xv = x[i, q]
-            for j in range(c):
-                out[i, j] += xv * w[q, j]
-    return out
+    """``x @ w`` in ``x``'s dtype (:func:`_affine` with a zero bias)."""
+    return _affine(x, w, np.zeros(w.shape[1], x.dtype), False)
 
 
 @njit(cache=True)
@@ -155,10 +154,7 @@ def _uav_round(h, adj, e, wq, wk, we, a, wu, w0, b0, g, b, heads, attention):  #
                     for c in range(lo, lo + dh):
                         mu[i, c] += w * v[j, c]
     upd = _affine(h, w0, b0, False) + mu
-    for i in range(n):
-        for c in range(d):
-            if upd[i, c] < 0:
-                upd[i, c] = 0
+    _relu_(upd)
     return _ln(h + upd, g, b)
 
 
